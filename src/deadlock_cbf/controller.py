@@ -1,0 +1,235 @@
+"""The three decentralized controllers of the paper, one code path for a batch of agents and for one robot.
+
+* ``clf-cbf``               — the decentralized CLF-CBF QP of Eq. 7 (variables u, δ; ω ≡ 0).
+* ``deadlock-resolution``   — Eq. 20 with ζ_i ≡ 1 (Reis et al.'s always-on resolution).
+* ``adaptive``              — Eq. 20 with ζ_i = ζ(R_i) from the CBF-inspired risk (Eq. 17–18): the paper's method.
+
+Each agent's QP uses only its own :class:`~deadlock_cbf.observation.Observation`; the batch path evaluates N such
+QPs at once (agent axis first) and is what the single-agent path calls with N = 1.
+
+Example:
+    >>> import numpy as np
+    >>> from deadlock_cbf import Controller, Observation
+    >>> obs = Observation(x=[-10.0, 0.0], goal=[10.0, 0.0], radius=2.0, Q=np.pi / 2,
+    ...                   neighbor_x=[[10.0, 0.0]], neighbor_radius=[2.0])
+    >>> cmd = Controller("adaptive").command(obs)
+    >>> cmd.u.shape
+    (2,)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .certificates import (
+    Barrier,
+    DeadlockMeasure,
+    DistanceBarrier,
+    ExtendedCLF,
+    PairwiseCollinearity,
+    RotatedQuadraticCLF,
+    auxiliary_barrier,
+    cbf_risk,
+    indicator,
+)
+from .errors import InvalidInputError, InvalidParameterError
+from .observation import Observation, ObservationBatch
+from .params import Params
+from .qp import QPBatch, RowLayout, build_qp
+from .solvers import OPTIMAL, QPSolution, get_backend, solve_batch
+
+__all__ = ["METHODS", "Controller", "CommandBatch", "Command"]
+
+Array = NDArray[np.float64]
+
+METHODS: tuple[str, ...] = ("clf-cbf", "deadlock-resolution", "adaptive")
+
+#: Remark 3: an active auxiliary row with D ≤ _D_TOL · ½‖∇V_q‖²‖∇h‖² (sin² of the angle) triggers the fallback.
+_D_TOL = 1e-10
+#: Risks are clamped to at least this before forming W_i = R_j / (R_i + R_j) (reference.md pitfall 6).
+_RISK_FLOOR = 1e-9
+
+
+@dataclass
+class Command:
+    """One agent's command and how it was obtained.
+
+    Attributes:
+        u: velocity command (d,) [length/s].  omega: rotation rate (k,) [rad/s].
+        delta: CLF slack (NaN on fallback).  zeta: indicator ζ_i.  risk: R_i.
+        fallback: True if the fallback u = 0, ω = ω_c (Remark 3) was applied.
+        active: which rows held with equality: ``{"clf": bool, "cbf": (K,), "aux": (K,), "bounds": (2d,)}``
+            where K orders the sensed neighbours first, then the obstacles.
+        aux_present: (K,) which auxiliary rows were in the QP.
+    """
+
+    u: Array
+    omega: Array
+    delta: float
+    zeta: float
+    risk: float
+    fallback: bool
+    active: dict[str, Array | bool]
+    aux_present: NDArray[np.bool_]
+
+
+@dataclass
+class CommandBatch:
+    """Commands of N agents (agent axis first); see :class:`Command` for the fields."""
+
+    u: Array  #: (N, d)
+    omega: Array  #: (N, k)
+    delta: Array  #: (N,)
+    zeta: Array  #: (N,)
+    risk: Array  #: (N,)
+    fallback: NDArray[np.bool_]  #: (N,)
+    status: NDArray[np.int_]  #: (N,) solver status (see :mod:`deadlock_cbf.solvers`)
+    active: NDArray[np.bool_]  #: (N, m) rows that held with equality
+    row_mask: NDArray[np.bool_]  #: (N, m) rows present in each QP
+    layout: RowLayout
+
+    def __getitem__(self, i: int) -> Command:
+        lay = self.layout
+        act = self.active[i]
+        return Command(
+            u=self.u[i], omega=self.omega[i], delta=float(self.delta[i]), zeta=float(self.zeta[i]),
+            risk=float(self.risk[i]), fallback=bool(self.fallback[i]),
+            active={"clf": bool(act[lay.clf]), "cbf": act[lay.cbf], "aux": act[lay.aux], "bounds": act[lay.bounds]},
+            aux_present=self.row_mask[i, lay.aux],
+        )
+
+
+class Controller:
+    """A decentralized controller: ``method`` with ``params``, solved by the QP backend ``solver``.
+
+    Args:
+        method: one of :data:`METHODS`.
+        params: parameters (default: the library defaults, :class:`Params()`).
+        solver: QP backend name (see :mod:`deadlock_cbf.solvers`).
+        clf: the extended CLF V_q (default: the paper's rotated ‖x − g‖²).
+        barrier: the pairwise barrier h_ij (default: the paper's distance barrier).
+        measure: the deadlock measure D_ij (default: Reis et al.'s pairwise collinearity).
+    """
+
+    def __init__(
+        self,
+        method: str = "adaptive",
+        params: Params | None = None,
+        *,
+        solver: str = "daqp",
+        clf: ExtendedCLF | None = None,
+        barrier: Barrier | None = None,
+        measure: DeadlockMeasure | None = None,
+    ) -> None:
+        if method not in METHODS:
+            raise InvalidParameterError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+        if params is not None and not isinstance(params, Params):
+            raise InvalidParameterError(f"params must be a deadlock_cbf.Params. Got: {type(params).__name__}")
+        get_backend(solver)
+        self.method = method
+        self.params = params if params is not None else Params()
+        self.solver = solver
+        self.clf: ExtendedCLF = clf if clf is not None else RotatedQuadraticCLF()
+        self.barrier: Barrier = barrier if barrier is not None else DistanceBarrier()
+        self.measure: DeadlockMeasure = measure if measure is not None else PairwiseCollinearity()
+
+    # ------------------------------------------------------------------ risk (Eq. 17-18)
+    def risk(self, obs: ObservationBatch) -> Array:
+        """The risk R_i (N,) of each agent, as it would broadcast it (Eq. 17)."""
+        terms = self.barrier.evaluate(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
+        r, _ = cbf_risk(terms, obs.u_last, _others_u(obs), obs.mask, self.params.alpha, self.params.phi)
+        return r
+
+    # ------------------------------------------------------------------ commands
+    def command(self, obs: Observation) -> Command:
+        """The command of one agent from its own :class:`Observation` (the deployment path)."""
+        return self.command_batch(ObservationBatch.from_observations([obs]))[0]
+
+    def command_batch(self, obs: ObservationBatch, validate: bool = True) -> CommandBatch:
+        """Commands of N agents, each from its own observation (row ``i`` of ``obs``)."""
+        if validate:
+            obs.validate()
+        qp, extras = self.build(obs)
+        sol = solve_batch(qp, self.solver)
+        return self._commands(qp, sol, extras)
+
+    def build(self, obs: ObservationBatch) -> tuple[QPBatch, dict[str, Array]]:
+        """Assemble the N QPs of ``obs``; also returns ζ, R and the fallback pre-check (used by tests)."""
+        p = self.params
+        n, d = obs.x.shape
+        center = self._center(d)
+        bar = self.barrier.evaluate(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
+        risk, count = cbf_risk(bar, obs.u_last, _others_u(obs), obs.mask, p.alpha, p.phi)
+        if self.method == "adaptive":
+            zeta = indicator(risk, count, p.steepness, p.c)
+        else:
+            zeta = np.full(n, 1.0 if self.method == "deadlock-resolution" else 0.0)
+        weight = self._weights(obs, risk)
+        clf = self.clf.evaluate(obs.x, obs.goal, obs.Q, np.broadcast_to(center, obs.x.shape))
+        aux = None
+        aux_mask = np.zeros_like(obs.mask)
+        degenerate = np.zeros(n, dtype=bool)
+        if self.method != "clf-cbf":
+            dead = self.measure.evaluate(clf, bar)
+            aux = auxiliary_barrier(dead, bar, p.epsilon, p.psi_width)
+            aux_mask = obs.mask & (zeta >= p.zeta_min)[:, None] & (aux.psi > p.psi_min)
+            degenerate = (aux_mask & (dead.D <= _D_TOL * dead.scale)).any(axis=1)
+        else:
+            clf = clf._replace(dVq_domega=np.zeros_like(clf.dVq_domega))
+        qp = build_qp(p, clf, bar, aux, zeta, weight, obs.mask, aux_mask)
+        return qp, {"zeta": zeta, "risk": risk, "degenerate": degenerate}
+
+    def _commands(self, qp: QPBatch, sol: QPSolution, extras: dict[str, Array]) -> CommandBatch:
+        lay = qp.layout
+        d, k = lay.dim, lay.n_rot
+        fallback = (sol.status != OPTIMAL) | extras["degenerate"]
+        u = np.where(fallback[:, None], 0.0, sol.z[:, :d])
+        omega = np.where(fallback[:, None], 0.0, sol.z[:, d:d + k])
+        if self.method != "clf-cbf":
+            omega[fallback, -1 if d == 2 else 2] = self.params.omega_c  # 3D: about the z axis
+        else:
+            omega[:] = 0.0
+        delta = np.where(fallback, np.nan, sol.z[:, -1])
+        active = sol.active & ~fallback[:, None]
+        return CommandBatch(
+            u=u, omega=omega, delta=delta, zeta=extras["zeta"], risk=extras["risk"], fallback=fallback,
+            status=sol.status, active=active, row_mask=qp.mask, layout=lay,
+        )
+
+    # ------------------------------------------------------------------ helpers
+    def _center(self, d: int) -> Array:
+        c = self.params.rotation_center
+        if c is None:
+            return np.zeros(d)
+        if len(c) != d:
+            raise InvalidParameterError(
+                f"rotation_center has {len(c)} coordinates but the agents are {d}-dimensional. "
+                f"Got: rotation_center={list(c)}"
+            )
+        return np.asarray(c, dtype=float)
+
+    def _weights(self, obs: ObservationBatch, risk: Array) -> Array:
+        """Responsibility W_i for each sensed other (N, K): 1 for obstacles (Lemma 2, W_i + W_j = 1)."""
+        if self.params.responsibility == "equal":
+            w = np.full(obs.mask.shape, 0.5)
+        else:
+            needs = obs.mask & ~obs.other_static & ~np.isfinite(obs.other_risk)
+            if needs.any():
+                i, j = (int(v) for v in np.argwhere(needs)[0])
+                raise InvalidInputError(
+                    f'responsibility="risk" needs every neighbour\'s broadcast risk; agent {i} lacks it for '
+                    f"neighbour slot {j} (set neighbor_risk)"
+                )
+            ri = np.maximum(risk, _RISK_FLOOR)[:, None]
+            rj = np.maximum(np.nan_to_num(obs.other_risk, nan=1.0), _RISK_FLOOR)
+            w = rj / (ri + rj)
+        return np.where(obs.other_static, 1.0, w)
+
+
+def _others_u(obs: ObservationBatch) -> Array:
+    """Last velocities of the sensed others, zero for static obstacles (N, K, d)."""
+    return np.where(obs.other_static[..., None], 0.0, obs.other_u)
+

@@ -1,0 +1,208 @@
+"""What one agent knows when it computes its command: its own state and what it senses of the others.
+
+:class:`Observation` is one robot's local observation (the deployment view).  :class:`ObservationBatch` holds the
+observations of N agents, agent axis first, with the sensed others padded to a common K and a mask — the
+simulator's view.  Both feed the same controller code (:class:`deadlock_cbf.controller.Controller`).
+
+Neighbours (other agents) and static obstacles share the padded "others" axis; ``other_static`` marks obstacles,
+which have zero velocity, take the whole responsibility (W = 1) and no broadcast risk.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InvalidInputError
+from .rotation import rot2
+
+__all__ = ["Observation", "ObservationBatch", "check_finite", "as_array"]
+
+Array = NDArray[np.float64]
+
+
+def as_array(name: str, value: ArrayLike, shape: tuple[int | None, ...]) -> Array:
+    """``value`` as a float array of ``shape`` (None = any size), finite, or :class:`InvalidInputError`."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be numeric. Got: {value!r}") from None
+    if arr.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, arr.shape)):
+        want = "(" + ", ".join("·" if s is None else str(s) for s in shape) + ")"
+        raise InvalidInputError(f"{name} must have shape {want}. Got shape {arr.shape}")
+    check_finite(name, arr)
+    return arr
+
+
+def check_finite(name: str, arr: Array) -> None:
+    """Raise :class:`InvalidInputError` naming the first non-finite entry of ``arr``."""
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise InvalidInputError(f"{name} must be finite. Got {name}[{idx}] = {arr[idx]!r}")
+
+
+def _check_radius(name: str, r: Array) -> None:
+    bad = ~(r > 0)
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise InvalidInputError(f"{name} must be > 0. Got {name}[{idx}] = {r[idx]!r}")
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One agent's local observation.
+
+    Attributes:
+        x: own position (d,) [length].
+        goal: own goal (d,) [length].
+        radius: own safety radius r_i > 0 [length].
+        Q: own rotation (d, d), or in 2D an angle θ [rad].
+        u_last: own last applied velocity (d,) [length/s] (zero before the first step).
+        neighbor_x: sensed neighbours' positions (K, d).
+        neighbor_radius: their radii (K,).
+        neighbor_u: their last applied velocities (K, d); zero if not broadcast.
+        neighbor_risk: their broadcast risk R_j (K,), needed for ``responsibility="risk"``.
+        obstacle_x: sensed static obstacles' centres (M, d).
+        obstacle_radius: their radii (M,).
+    """
+
+    x: Array
+    goal: Array
+    radius: float
+    Q: Array | float
+    u_last: Array | None = None
+    neighbor_x: Array | None = None
+    neighbor_radius: Array | None = None
+    neighbor_u: Array | None = None
+    neighbor_risk: Array | None = None
+    obstacle_x: Array | None = None
+    obstacle_radius: Array | None = None
+
+    def __post_init__(self) -> None:
+        x = as_array("x", self.x, (None,))
+        d = x.shape[0]
+        if d < 2:
+            raise InvalidInputError(f"x must have at least 2 coordinates. Got shape {x.shape}")
+        set_ = object.__setattr__
+        set_(self, "x", x)
+        set_(self, "goal", as_array("goal", self.goal, (d,)))
+        r = as_array("radius", self.radius, ())
+        _check_radius("radius", r.reshape(1))
+        set_(self, "radius", float(r))
+        Q = np.asarray(self.Q, dtype=float)
+        if Q.ndim == 0 and d == 2:
+            Q = rot2(float(Q))
+        set_(self, "Q", as_array("Q", Q, (d, d)))
+        set_(self, "u_last", np.zeros(d) if self.u_last is None else as_array("u_last", self.u_last, (d,)))
+        nx = np.zeros((0, d)) if self.neighbor_x is None else as_array("neighbor_x", self.neighbor_x, (None, d))
+        k = nx.shape[0]
+        set_(self, "neighbor_x", nx)
+        nr = as_array("neighbor_radius", [] if self.neighbor_radius is None else self.neighbor_radius, (k,))
+        _check_radius("neighbor_radius", nr)
+        set_(self, "neighbor_radius", nr)
+        nu = np.zeros((k, d)) if self.neighbor_u is None else as_array("neighbor_u", self.neighbor_u, (k, d))
+        set_(self, "neighbor_u", nu)
+        if self.neighbor_risk is not None:
+            set_(self, "neighbor_risk", as_array("neighbor_risk", self.neighbor_risk, (k,)))
+        ox = np.zeros((0, d)) if self.obstacle_x is None else as_array("obstacle_x", self.obstacle_x, (None, d))
+        set_(self, "obstacle_x", ox)
+        orad = as_array("obstacle_radius", [] if self.obstacle_radius is None else self.obstacle_radius,
+                        (ox.shape[0],))
+        _check_radius("obstacle_radius", orad)
+        set_(self, "obstacle_radius", orad)
+
+
+@dataclass
+class ObservationBatch:
+    """Observations of N agents, agent axis first, sensed others padded to K.
+
+    Attributes:
+        x: positions (N, d).  goal: goals (N, d).  radius: radii (N,).  Q: rotations (N, d, d).
+        u_last: last applied velocities (N, d).
+        other_x: positions of the sensed others (N, K, d); padding slots hold arbitrary finite values.
+        other_radius: their radii (N, K).  other_u: their last velocities (N, K, d), zero for obstacles.
+        other_risk: their broadcast risk (N, K) (NaN where unknown).  other_static: obstacle slots (N, K).
+        mask: (N, K) True where a slot holds a sensed other.
+    """
+
+    x: Array
+    goal: Array
+    radius: Array
+    Q: Array
+    u_last: Array
+    other_x: Array
+    other_radius: Array
+    other_u: Array
+    other_risk: Array
+    other_static: NDArray[np.bool_]
+    mask: NDArray[np.bool_]
+
+    @property
+    def n_agents(self) -> int:
+        return int(self.x.shape[0])
+
+    @property
+    def dim(self) -> int:
+        return int(self.x.shape[1])
+
+    def validate(self) -> None:
+        """Check shapes, finiteness and radii; raise :class:`InvalidInputError` naming the bad value."""
+        n, d = self.x.shape
+        k = self.mask.shape[1] if self.mask.ndim == 2 else -1
+        expected = {
+            "goal": (n, d), "radius": (n,), "Q": (n, d, d), "u_last": (n, d), "other_x": (n, k, d),
+            "other_radius": (n, k), "other_u": (n, k, d), "other_risk": (n, k), "other_static": (n, k),
+            "mask": (n, k),
+        }
+        for name, shape in expected.items():
+            got = getattr(self, name).shape
+            if got != shape:
+                raise InvalidInputError(f"{name} must have shape {shape} for N={n}, K={k}, d={d}. Got {got}")
+        for name in ("x", "goal", "radius", "Q", "u_last", "other_x", "other_radius", "other_u"):
+            check_finite(name, getattr(self, name))
+        _check_radius("radius", self.radius)
+        _check_radius("other_radius", np.where(self.mask, self.other_radius, 1.0))
+
+    @classmethod
+    def from_observations(cls, observations: Sequence[Observation]) -> ObservationBatch:
+        """Stack single-agent observations (all of one dimension) into a padded batch."""
+        if not observations:
+            raise InvalidInputError("at least one observation is required")
+        d = observations[0].x.shape[0]
+        if any(o.x.shape[0] != d for o in observations):
+            raise InvalidInputError("all observations must have the same dimension d")
+        n = len(observations)
+        counts = [o.neighbor_x.shape[0] + o.obstacle_x.shape[0] for o in observations]  # type: ignore[union-attr]
+        k = max(counts)
+        other_x = np.zeros((n, k, d))
+        other_r = np.ones((n, k))
+        other_u = np.zeros((n, k, d))
+        other_risk = np.full((n, k), np.nan)
+        static = np.zeros((n, k), dtype=bool)
+        mask = np.zeros((n, k), dtype=bool)
+        for i, o in enumerate(observations):
+            kn = o.neighbor_x.shape[0]  # type: ignore[union-attr]
+            km = o.obstacle_x.shape[0]  # type: ignore[union-attr]
+            other_x[i, :kn] = o.neighbor_x
+            other_x[i, kn:kn + km] = o.obstacle_x
+            other_r[i, :kn] = o.neighbor_radius
+            other_r[i, kn:kn + km] = o.obstacle_radius
+            other_u[i, :kn] = o.neighbor_u
+            if o.neighbor_risk is not None:
+                other_risk[i, :kn] = o.neighbor_risk
+            static[i, kn:kn + km] = True
+            mask[i, :kn + km] = True
+        batch = cls(
+            x=np.stack([o.x for o in observations]),
+            goal=np.stack([o.goal for o in observations]),  # type: ignore[misc]
+            radius=np.array([o.radius for o in observations]),
+            Q=np.stack([o.Q for o in observations]),  # type: ignore[misc]
+            u_last=np.stack([o.u_last for o in observations]),  # type: ignore[misc]
+            other_x=other_x, other_radius=other_r, other_u=other_u, other_risk=other_risk,
+            other_static=static, mask=mask,
+        )
+        return batch

@@ -1,0 +1,187 @@
+"""Controller parameters: one frozen, validated structure with the paper's symbols, units and defaults.
+
+Units follow the paper's experiment: lengths in the scenario's unit (the authors use metres x 10), time in
+seconds. ``h`` (the pairwise CBF) therefore has units of length², ``D`` (the collinearity measure) length⁴.
+
+Two presets exist:
+
+* ``paper`` — the authors' values (reference.md §2) under the exact semantics of the paper (Eq. 7, 17, 18, 20).
+* ``default`` — the library's defaults (currently the paper's values; see the README for what was measured).
+
+Example:
+    >>> from deadlock_cbf.params import Params, preset
+    >>> p = preset("paper").replace(q=100.0)
+    >>> p.q
+    100.0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+from .errors import InvalidParameterError
+
+__all__ = ["Params", "preset", "PRESETS", "PARAM_DOCS"]
+
+# name -> (symbol, unit, meaning).  The single source of the parameter documentation (README, CLI help).
+PARAM_DOCS: dict[str, tuple[str, str, str]] = {
+    "gamma": ("γ", "1/s", "CLF decay rate, γ(V) = γ·V (Eq. 7, 20a)"),
+    "alpha": ("α", "1/s", "CBF rate, α(h) = α·h (Eq. 7, 17, 20b)"),
+    "beta": ("β", "1/s", "auxiliary CBF rate, β(h_D) = β·h_D (Eq. 20c)"),
+    "p": ("p", "-", "weight of the CLF slack δ² in the cost (Eq. 7, 20)"),
+    "q": ("q", "(length/rad)²", "weight of the rotation rate ‖ω‖² in the cost (Eq. 20)"),
+    "epsilon": ("ε", "length⁴", "collinearity threshold in h_D = ψ(h)(D − ε) (Eq. 15)"),
+    "psi_width": ("σ", "length²", "width of ψ(h) = exp(−(h/σ)²) (Eq. 15)"),
+    "psi_min": ("ψ_min", "-", "an auxiliary row is dropped where ψ(h) ≤ ψ_min"),
+    "phi": ("φ", "length²/s", "risk offset keeping R_i positive (Eq. 17)"),
+    "c": ("c", "length²/s", "risk at which ζ = ½ (Eq. 18)"),
+    "steepness": ("t", "s/length²", "steepness of the sigmoid ζ(R) (Eq. 18)"),
+    "zeta_min": ("ζ_min", "-", "auxiliary rows are dropped when ζ_i < ζ_min (pitfall 2)"),
+    "omega_c": ("ω_c", "rad/s", "rotation rate commanded by the fallback (Remark 3)"),
+    "theta0": ("θ₀", "rad", "initial rotation angle of Q (2D; about the z axis in 3D)"),
+    "rotation_center": ("c_Q", "length", "centre of the rotation in V_q(x, Q) = V(Q(x − c_Q) + c_Q); None = origin"),
+    "responsibility": ("W", "-", '"equal": W_i = ½; "risk": W_i = R_j / (R_i + R_j) (Lemma 2)'),
+    "sensing_radius": ("r_s", "length", "agents/obstacles whose nearest point is farther are not sensed; None = all"),
+    "u_max": ("u_max", "length/s", "input bound ‖u‖∞ ≤ u_max as QP rows; None = unbounded"),
+}
+
+_POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness")
+_NONNEGATIVE = ("epsilon", "phi")
+_UNIT_INTERVAL = ("psi_min", "zeta_min")
+_RESPONSIBILITIES = ("equal", "risk")
+
+
+@dataclass(frozen=True)
+class Params:
+    """Parameters of the three controllers (see :data:`PARAM_DOCS` for symbols and units).
+
+    Construct with keywords, from a mapping with :meth:`from_mapping`, or from a preset with :func:`preset`.
+    Every field is validated on construction; a bad value raises :class:`InvalidParameterError` naming it.
+    """
+
+    gamma: float = 1.0
+    alpha: float = 1.0
+    beta: float = 1.0
+    p: float = 1.0
+    q: float = 10.0
+    epsilon: float = 0.1
+    psi_width: float = 1.0
+    psi_min: float = 1e-12
+    phi: float = 2000.0
+    c: float = 1960.0
+    steepness: float = 10.0
+    zeta_min: float = 1e-3
+    omega_c: float = 0.1
+    theta0: float = math.pi / 2
+    rotation_center: tuple[float, ...] | None = None
+    responsibility: str = "equal"
+    sensing_radius: float | None = None
+    u_max: float | None = None
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.name.startswith("_"):
+                continue
+            value = getattr(self, f.name)
+            if f.name == "responsibility":
+                if value not in _RESPONSIBILITIES:
+                    raise InvalidParameterError(
+                        f"responsibility must be one of {_RESPONSIBILITIES}. Got: {value!r}"
+                    )
+                continue
+            if f.name == "rotation_center":
+                if value is not None:
+                    object.__setattr__(self, f.name, _as_center(value))
+                continue
+            if f.name in ("sensing_radius", "u_max") and value is None:
+                continue
+            value = _as_float(f.name, value)
+            object.__setattr__(self, f.name, value)
+            if f.name in _POSITIVE or f.name in ("sensing_radius", "u_max"):
+                if not value > 0:
+                    raise InvalidParameterError(f"{f.name} must be > 0. Got: {f.name}={value!r}")
+            elif f.name in _NONNEGATIVE:
+                if value < 0:
+                    raise InvalidParameterError(f"{f.name} must be >= 0. Got: {f.name}={value!r}")
+            elif f.name in _UNIT_INTERVAL and not 0 <= value < 1:
+                raise InvalidParameterError(f"{f.name} must be in [0, 1). Got: {f.name}={value!r}")
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The public parameter names, in declaration order."""
+        return tuple(f.name for f in fields(cls) if not f.name.startswith("_"))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], base: Params | None = None) -> Params:
+        """Build parameters from ``values`` on top of ``base`` (default: the library defaults).
+
+        Raises:
+            InvalidParameterError: for an unknown name (the name and the valid ones are listed) or a bad value.
+        """
+        base = base if base is not None else cls()
+        unknown = sorted(set(values) - set(cls.names()))
+        if unknown:
+            raise InvalidParameterError(
+                f"unknown parameter name(s) {unknown}; valid names are: {', '.join(cls.names())}"
+            )
+        return dataclasses.replace(base, **dict(values))
+
+    def replace(self, **changes: Any) -> Params:
+        """A copy with ``changes`` applied (validated; unknown names are an error)."""
+        return Params.from_mapping(changes, base=self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every parameter as a JSON-serialisable dict (``rotation_center`` as a list or None)."""
+        out: dict[str, Any] = {}
+        for name in self.names():
+            value = getattr(self, name)
+            out[name] = list(value) if isinstance(value, tuple) else value
+        return out
+
+
+def _as_float(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise InvalidParameterError(f"{name} must be a real number. Got: {name}={value!r}") from None
+    value = float(value)
+    if not math.isfinite(value):
+        raise InvalidParameterError(f"{name} must be finite. Got: {name}={value!r}")
+    return value
+
+
+def _as_center(value: Any) -> tuple[float, ...]:
+    try:
+        center = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"rotation_center must be None or a list of coordinates. Got: rotation_center={value!r}"
+        ) from None
+    if len(center) < 2 or not all(math.isfinite(v) for v in center):
+        raise InvalidParameterError(
+            f"rotation_center must have at least 2 finite coordinates. Got: rotation_center={value!r}"
+        )
+    return center
+
+
+#: The authors' values (reference.md §2): units metres x 10, r = 2, dt = 0.05 s.
+_PAPER = Params(
+    gamma=1.0, alpha=1.0, beta=1.0, p=1.0, q=10.0, epsilon=0.1, psi_width=1.0, psi_min=1e-12,
+    phi=2000.0, c=1960.0, steepness=10.0, zeta_min=1e-3, omega_c=0.1, theta0=math.pi / 2,
+    rotation_center=None, responsibility="equal", sensing_radius=None, u_max=None,
+)
+
+PRESETS: dict[str, Params] = {"paper": _PAPER, "default": Params()}
+
+
+def preset(name: str) -> Params:
+    """The named parameter preset (``"paper"`` or ``"default"``)."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise InvalidParameterError(f"unknown preset {name!r}; choose one of {sorted(PRESETS)}") from None

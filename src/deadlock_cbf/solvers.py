@@ -1,0 +1,140 @@
+"""QP solver backends chosen by name, solving a :class:`~deadlock_cbf.qp.QPBatch` agent by agent.
+
+Backends: ``daqp`` (default: a dual active-set solver, exact to round-off), ``quadprog`` (Goldfarb–Idnani) and
+``clarabel`` (interior point), the last two from the ``test`` extra.  Before solving, every present row is scaled to
+unit norm (the solution is unchanged, the conditioning improves); a zero row is dropped if it holds (b ≥ 0) and
+makes the QP infeasible otherwise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import SolverNotFoundError
+from .qp import QPBatch
+
+__all__ = ["QPSolution", "solve_batch", "available_solvers", "SOLVERS", "OPTIMAL", "INFEASIBLE", "FAILED"]
+
+Array = NDArray[np.float64]
+
+OPTIMAL, INFEASIBLE, FAILED = 0, 1, 2
+
+#: A backend solves min ½zᵀdiag(H)z + fᵀz s.t. Az ≤ b; it returns (z, λ, status).
+Backend = Callable[[Array, Array, Array, Array], tuple[Array, Array, int]]
+
+_ACTIVE_TOL = 1e-7
+
+
+@dataclass
+class QPSolution:
+    """Solutions of a batch of QPs."""
+
+    z: Array  #: (N, n) primal solution (NaN where not OPTIMAL)
+    lam: Array  #: (N, m) multipliers of the original (unscaled) rows, 0 for absent rows
+    status: NDArray[np.int_]  #: (N,) OPTIMAL, INFEASIBLE or FAILED
+    active: NDArray[np.bool_]  #: (N, m) present rows that hold with equality
+
+
+def _daqp(H: Array, f: Array, A: Array, b: Array) -> tuple[Array, Array, int]:
+    import daqp
+
+    x, _, flag, info = daqp.solve(np.diag(H), f, A, b, primal_tol=1e-10, dual_tol=1e-12)
+    if flag in (1, 2):
+        return np.asarray(x, dtype=float), np.asarray(info["lam"], dtype=float), OPTIMAL
+    return np.full(H.shape, np.nan), np.zeros(A.shape[0]), INFEASIBLE if flag == -1 else FAILED
+
+
+def _quadprog(H: Array, f: Array, A: Array, b: Array) -> tuple[Array, Array, int]:
+    import quadprog
+
+    try:
+        x, _, _, _, lam, _ = quadprog.solve_qp(np.diag(H), -f, -A.T.copy(), -b, 0)
+    except ValueError as exc:
+        status = INFEASIBLE if "inconsistent" in str(exc) else FAILED
+        return np.full(H.shape, np.nan), np.zeros(A.shape[0]), status
+    return np.asarray(x, dtype=float), np.asarray(lam, dtype=float), OPTIMAL
+
+
+def _clarabel(H: Array, f: Array, A: Array, b: Array) -> tuple[Array, Array, int]:
+    import clarabel
+    from scipy import sparse
+
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-12
+    settings.tol_ktratio = 1e-10
+    cones = [clarabel.NonnegativeConeT(A.shape[0])] if A.shape[0] else []
+    solver = clarabel.DefaultSolver(
+        sparse.csc_matrix(np.diag(H)), f, sparse.csc_matrix(A), b, cones, settings
+    )
+    sol = solver.solve()
+    name = str(sol.status)
+    if name.endswith("Solved") and "Almost" not in name:
+        return np.asarray(sol.x, dtype=float), np.asarray(sol.z, dtype=float), OPTIMAL
+    if name.endswith("AlmostSolved"):
+        return np.asarray(sol.x, dtype=float), np.asarray(sol.z, dtype=float), OPTIMAL
+    status = INFEASIBLE if "Infeasible" in name else FAILED
+    return np.full(H.shape, np.nan), np.zeros(A.shape[0]), status
+
+
+SOLVERS: dict[str, tuple[str, Backend]] = {
+    "daqp": ("daqp", _daqp),
+    "quadprog": ("quadprog", _quadprog),
+    "clarabel": ("clarabel", _clarabel),
+}
+
+
+def available_solvers() -> list[str]:
+    """Names of the backends whose package imports here."""
+    import importlib.util
+
+    return [name for name, (module, _) in SOLVERS.items() if importlib.util.find_spec(module) is not None]
+
+
+def get_backend(name: str) -> Backend:
+    """The backend called ``name``, or :class:`SolverNotFoundError` with the install line."""
+    import importlib.util
+
+    if name not in SOLVERS:
+        raise SolverNotFoundError(f"unknown QP solver {name!r}; choose one of {sorted(SOLVERS)}")
+    module, fn = SOLVERS[name]
+    if importlib.util.find_spec(module) is None:
+        raise SolverNotFoundError(
+            f"QP solver {name!r} needs the package {module!r}: pip install 'deadlock-cbf[{module}]'"
+        )
+    return fn
+
+
+def solve_batch(qp: QPBatch, solver: str = "daqp") -> QPSolution:
+    """Solve every agent's QP of ``qp`` with the backend ``solver``."""
+    backend = get_backend(solver)
+    n, m, nv = qp.A.shape
+    norms = np.linalg.norm(qp.A, axis=2)
+    zero_row = norms <= 1e-300
+    present = qp.mask & ~zero_row
+    infeasible_zero = (qp.mask & zero_row & (qp.b < 0)).any(axis=1)
+    scale = np.where(present, 1.0 / np.where(zero_row, 1.0, norms), 0.0)
+    As = qp.A * scale[..., None]
+    bs = qp.b * scale
+    z = np.full((n, nv), np.nan)
+    lam = np.zeros((n, m))
+    status = np.full(n, FAILED, dtype=int)
+    active = np.zeros((n, m), dtype=bool)
+    for i in range(n):
+        if infeasible_zero[i]:
+            status[i] = INFEASIBLE
+            continue
+        rows = np.flatnonzero(present[i])
+        zi, li, st = backend(qp.H[i], qp.f[i], As[i, rows], bs[i, rows])
+        status[i] = st
+        if st != OPTIMAL:
+            continue
+        z[i] = zi
+        lam[i, rows] = li * scale[i, rows]
+        resid = bs[i, rows] - As[i, rows] @ zi
+        active[i, rows] = resid <= _ACTIVE_TOL * (1.0 + np.abs(bs[i, rows]))
+    return QPSolution(z=z, lam=lam, status=status, active=active)
