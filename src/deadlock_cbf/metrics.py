@@ -1,0 +1,119 @@
+"""Metrics of a recorded run (``metrics.json``).
+
+* ``reached``: final distance to goal ≤ the scenario's goal tolerance; ``time_to_goal``: first time [s] at which the
+  distance drops to the tolerance and stays there until the end (null if never).
+* ``min_separation``: minimum over time of centre distance − sum of (control) radii over all agent pairs and
+  agent–obstacle pairs; ``collisions``: number of pairs that ever overlap by more than 1e-6.
+* ``deadlocked``: not every agent arrived, and over the last window (max(20, steps/5) steps) the mean distance to
+  goal fell by less than 1 % of its initial value — the agents stall (or circle) without progress.
+* ``path_ratio``: path length over straight-line start–goal distance per agent; ``zeta_switches``: number of times
+  ζ_i crosses ½, summed over agents; ``time_zeta_high_s``: time with ζ_i > ½, averaged over agents.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .simulator import Trajectory
+
+__all__ = ["distance_to_goal", "separations", "compute_metrics", "COLLISION_TOL"]
+
+Array = NDArray[np.float64]
+COLLISION_TOL = 1e-6
+
+
+def distance_to_goal(traj: Trajectory) -> Array:
+    """Distance of every agent to its goal over time (K+1, N)."""
+    return np.linalg.norm(traj.x - traj.scenario.goals[None], axis=-1)
+
+
+def separations(traj: Trajectory) -> tuple[Array, Array]:
+    """Minimum-over-time separation of every agent pair (N, N) (inf on the diagonal) and agent–obstacle (N, M)."""
+    sc = traj.scenario
+    r = sc.control_radii
+    n = sc.n_agents
+    pair = np.full((n, n), np.inf)
+    for i in range(n):  # O(N) memory per row: fine for long runs of many agents
+        dist = np.linalg.norm(traj.x[:, i:i + 1] - traj.x, axis=-1) - (r[i] + r)[None]
+        pair[i] = dist.min(axis=0)
+        pair[i, i] = np.inf
+    obst = np.full((n, sc.obstacles_x.shape[0]), np.inf)
+    if sc.obstacles_x.shape[0]:
+        d = np.linalg.norm(traj.x[:, :, None] - sc.obstacles_x[None, None], axis=-1)
+        obst = (d - (r[:, None] + sc.obstacles_r[None])[None]).min(axis=0)
+    return pair, obst
+
+
+def _time_to_goal(dist: Array, tol: float, dt: float) -> list[float | None]:
+    out: list[float | None] = []
+    for col in dist.T:
+        outside = np.flatnonzero(col > tol)
+        if outside.size == 0:
+            out.append(0.0)
+        elif outside[-1] == col.size - 1:
+            out.append(None)
+        else:
+            out.append(float((outside[-1] + 1) * dt))
+    return out
+
+
+def compute_metrics(traj: Trajectory, **meta: Any) -> dict[str, Any]:
+    """All metrics of ``traj`` as a JSON-serialisable dict; ``meta`` (preset, seed, ...) is merged in."""
+    sc = traj.scenario
+    dist = distance_to_goal(traj)
+    tol = sc.tolerance
+    reached = dist[-1] <= tol
+    pair, obst = separations(traj)
+    finite_pair = pair[np.isfinite(pair)]
+    seps = np.concatenate([finite_pair, obst.ravel()])
+    min_sep = float(seps.min()) if seps.size else float("inf")
+    collisions = int((np.triu(pair, 1) < -COLLISION_TOL).sum() + (obst < -COLLISION_TOL).sum())
+    mean_dist = dist.mean(axis=1)
+    window = min(traj.steps, max(20, traj.steps // 5))
+    progress = mean_dist[-window - 1] - mean_dist[-1]
+    deadlocked = bool(not reached.all() and progress < 0.01 * max(mean_dist[0], 1e-12))
+    path = np.linalg.norm(np.diff(traj.x, axis=0), axis=-1).sum(axis=0)
+    straight = np.linalg.norm(sc.goals - sc.starts, axis=-1)
+    high = traj.zeta > 0.5
+    switches = int(np.abs(np.diff(high.astype(int), axis=0)).sum())
+    out: dict[str, Any] = {
+        "scenario": sc.name,
+        "method": traj.method,
+        **meta,
+        "steps": traj.steps,
+        "dt": sc.dt,
+        "n_agents": sc.n_agents,
+        "dim": sc.dim,
+        "dynamics": sc.dynamics,
+        "goal_tolerance": tol,
+        "params": traj.params,
+        "reached": reached.tolist(),
+        "all_reached": bool(reached.all()),
+        "time_to_goal": _time_to_goal(dist, tol, sc.dt),
+        "final_distance": dist[-1].tolist(),
+        "mean_final_distance": float(dist[-1].mean()),
+        "min_separation": min_sep,
+        "collisions": collisions,
+        "deadlocked": deadlocked,
+        "fallbacks": int(traj.fallback.sum()),
+        "path_ratio": (path / np.where(straight > 0, straight, np.nan)).tolist(),
+        "zeta_switches": switches,
+        "time_zeta_high_s": float(high.sum(axis=0).mean() * sc.dt),
+        "wall_time_s": traj.wall_time_s,
+    }
+    return _jsonable(out)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    return value

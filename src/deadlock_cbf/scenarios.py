@@ -1,0 +1,311 @@
+"""Scenarios: validated descriptions of a multi-agent run, built in or read from YAML.
+
+A YAML scenario (unknown keys are errors, the bad key named)::
+
+    name: head-on
+    dt: 0.05            # [s]
+    steps: 500
+    goal_tolerance: 0.5 # optional; default ¼ of the smallest radius
+    dynamics: single_integrator   # or unicycle
+    projection_distance: 0.05     # unicycles only: l of the near-identity diffeomorphism [length]
+    agents:
+      - {start: [-10, 0], goal: [10, 0], radius: 2.0}
+      - {start: [10, 0], goal: [-10, 0], radius: 2.0, heading: 3.14159}   # heading: unicycles only [rad]
+    obstacles:
+      - {center: [0, 6], radius: 1.0}
+    params: {}          # overrides of controller parameters (names of deadlock_cbf.Params)
+    preset: paper       # optional
+
+Trials (``perturbed(seed)``): the whole configuration (starts, goals, obstacles) is rotated about the origin by a
+uniformly random rotation, then each start is jittered by a normal draw of standard deviation 1 % of the smallest
+agent radius (re-drawn if it would make two discs overlap).  ``numpy.random.default_rng(seed)`` makes it
+reproducible.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from .errors import ScenarioError
+from .params import Params, preset
+
+__all__ = ["Scenario", "load_scenario", "from_mapping", "DYNAMICS"]
+
+Array = NDArray[np.float64]
+DYNAMICS = ("single_integrator", "unicycle")
+_TOP_KEYS = {"name", "description", "dt", "steps", "goal_tolerance", "dynamics", "projection_distance",
+             "agents", "obstacles", "params", "preset"}
+_AGENT_KEYS = {"start", "goal", "radius", "heading"}
+_OBSTACLE_KEYS = {"center", "radius"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A multi-agent run: agents (start, goal, radius), static obstacles, time step and dynamics.
+
+    Attributes:
+        starts, goals: (N, d) [length].  radii: (N,) body radii [length].
+        obstacles_x: (M, d) centres.  obstacles_r: (M,) radii.
+        dt: step [s].  steps: number of steps.  goal_tolerance: arrival distance [length].
+        dynamics: "single_integrator" or "unicycle" (2D only).
+        projection_distance: l of the near-identity diffeomorphism (unicycles) [length].
+        headings: (N,) initial unicycle headings [rad]; default: facing the goal.
+        params: controller parameter overrides.  preset: parameter preset named by the scenario, or None.
+    """
+
+    name: str
+    starts: Array
+    goals: Array
+    radii: Array
+    obstacles_x: Array = field(default_factory=lambda: np.zeros((0, 2)))
+    obstacles_r: Array = field(default_factory=lambda: np.zeros(0))
+    dt: float = 0.05
+    steps: int = 500
+    goal_tolerance: float | None = None
+    dynamics: str = "single_integrator"
+    projection_distance: float = 0.05
+    headings: Array | None = None
+    params: Mapping[str, Any] = field(default_factory=dict)
+    preset: str | None = None
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    @property
+    def n_agents(self) -> int:
+        return int(self.starts.shape[0])
+
+    @property
+    def dim(self) -> int:
+        return int(self.starts.shape[1])
+
+    @property
+    def tolerance(self) -> float:
+        """Distance to goal at which an agent counts as arrived (default ¼ of the smallest radius)."""
+        return self.goal_tolerance if self.goal_tolerance is not None else 0.25 * float(self.radii.min())
+
+    @property
+    def control_radii(self) -> Array:
+        """Radii the controller uses: body radius + l for unicycles (the controlled point is l ahead)."""
+        return self.radii + (self.projection_distance if self.dynamics == "unicycle" else 0.0)
+
+    def validate(self) -> None:
+        """Raise :class:`ScenarioError` naming the first bad value."""
+        s, g, r = self.starts, self.goals, self.radii
+        if s.ndim != 2 or s.shape[0] < 1 or s.shape[1] < 2:
+            raise ScenarioError(f"{self.name}: starts must be (N, d) with N >= 1, d >= 2. Got shape {s.shape}")
+        n, d = s.shape
+        if g.shape != (n, d) or r.shape != (n,):
+            raise ScenarioError(f"{self.name}: goals must be {(n, d)} and radii {(n,)}. Got {g.shape}, {r.shape}")
+        for label, arr in (("start", s), ("goal", g), ("radius", r), ("obstacle centre", self.obstacles_x),
+                           ("obstacle radius", self.obstacles_r)):
+            if not np.all(np.isfinite(arr)):
+                raise ScenarioError(f"{self.name}: every {label} must be finite. Got {arr.tolist()}")
+        if np.any(r <= 0):
+            i = int(np.argmax(r <= 0))
+            raise ScenarioError(f"{self.name}: agent {i} radius must be > 0. Got radius={r[i]}")
+        if self.obstacles_x.shape[0] and self.obstacles_x.shape[1:] != (d,):
+            raise ScenarioError(f"{self.name}: obstacle centres must have {d} coordinates")
+        if np.any(self.obstacles_r <= 0):
+            raise ScenarioError(f"{self.name}: obstacle radii must be > 0. Got {self.obstacles_r.tolist()}")
+        if not (self.dt > 0 and np.isfinite(self.dt)):
+            raise ScenarioError(f"{self.name}: dt must be > 0 [s]. Got dt={self.dt}")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, (int, np.integer)) or self.steps < 1:
+            raise ScenarioError(f"{self.name}: steps must be a positive integer. Got steps={self.steps!r}")
+        if self.goal_tolerance is not None and not self.goal_tolerance > 0:
+            raise ScenarioError(f"{self.name}: goal_tolerance must be > 0. Got {self.goal_tolerance}")
+        if self.dynamics not in DYNAMICS:
+            raise ScenarioError(f"{self.name}: dynamics must be one of {DYNAMICS}. Got {self.dynamics!r}")
+        if self.dynamics == "unicycle" and d != 2:
+            raise ScenarioError(f"{self.name}: unicycle dynamics need 2D agents. Got d={d}")
+        if not self.projection_distance > 0:
+            raise ScenarioError(f"{self.name}: projection_distance must be > 0. Got {self.projection_distance}")
+        if self.headings is not None and self.headings.shape != (n,):
+            raise ScenarioError(f"{self.name}: headings must have one entry per agent ({n})")
+        if self.preset is not None:
+            preset(self.preset)
+        try:
+            Params.from_mapping(self.params)
+        except ValueError as exc:
+            raise ScenarioError(f"{self.name}: params: {exc}") from None
+        self._check_overlap()
+
+    def _check_overlap(self) -> None:
+        rc = self.control_radii
+        if self.n_agents > 1:
+            e = self.starts[:, None] - self.starts[None]
+            gap = np.linalg.norm(e, axis=-1) - (rc[:, None] + rc[None])
+            np.fill_diagonal(gap, np.inf)
+            if gap.min() < 0:
+                i, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
+                raise ScenarioError(
+                    f"{self.name}: agents {i} and {j} overlap at the start (h < 0): distance "
+                    f"{np.linalg.norm(e[i, j]):.6g} < r_i + r_j = {rc[i] + rc[j]:.6g}; move them apart"
+                )
+        if self.obstacles_x.shape[0]:
+            gap = np.linalg.norm(self.starts[:, None] - self.obstacles_x[None], axis=-1) - (
+                rc[:, None] + self.obstacles_r[None])
+            if gap.min() < 0:
+                i, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
+                raise ScenarioError(f"{self.name}: agent {i} overlaps obstacle {j} at the start (h < 0)")
+
+    def perturbed(self, seed: int | None) -> Scenario:
+        """A seeded trial: random rotation of the configuration and a small jitter of each start."""
+        if seed is None:
+            return self
+        rng = np.random.default_rng(seed)
+        if self.dim == 2:
+            a = rng.uniform(0.0, 2.0 * np.pi)
+            R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        elif self.dim == 3:
+            R = Rotation.random(random_state=rng).as_matrix()
+        else:
+            R = np.linalg.qr(rng.standard_normal((self.dim, self.dim)))[0]
+        sigma = 0.01 * float(self.radii.min())
+        headings = None
+        if self.dim == 2 and self.headings is not None:
+            headings = self.headings + np.arctan2(R[1, 0], R[0, 0])
+        base = dataclasses.replace(
+            self, starts=self.starts @ R.T, goals=self.goals @ R.T,
+            obstacles_x=self.obstacles_x @ R.T if self.obstacles_x.shape[0] else self.obstacles_x,
+            headings=headings,
+        )
+        for _ in range(100):
+            try:
+                return dataclasses.replace(base, starts=base.starts + sigma * rng.standard_normal(base.starts.shape))
+            except ScenarioError:
+                continue
+        return base
+
+    def to_mapping(self) -> dict[str, Any]:
+        """The scenario as a YAML-ready mapping (round-trips through :func:`from_mapping`)."""
+        out: dict[str, Any] = {
+            "name": self.name, "dt": self.dt, "steps": int(self.steps), "dynamics": self.dynamics,
+            "agents": [
+                {"start": s.tolist(), "goal": g.tolist(), "radius": float(r)}
+                for s, g, r in zip(self.starts, self.goals, self.radii)
+            ],
+            "obstacles": [{"center": c.tolist(), "radius": float(r)}
+                          for c, r in zip(self.obstacles_x, self.obstacles_r)],
+            "params": dict(self.params),
+        }
+        if self.goal_tolerance is not None:
+            out["goal_tolerance"] = self.goal_tolerance
+        if self.dynamics == "unicycle":
+            out["projection_distance"] = self.projection_distance
+            if self.headings is not None:
+                for a, h in zip(out["agents"], self.headings):
+                    a["heading"] = float(h)
+        if self.preset is not None:
+            out["preset"] = self.preset
+        if self.description:
+            out["description"] = self.description
+        return out
+
+
+def _vec(where: str, value: Any, d: int | None = None) -> Array:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{where} must be a list of numbers. Got: {value!r}") from None
+    if arr.ndim != 1 or (d is not None and arr.shape[0] != d):
+        want = f"{d} numbers" if d is not None else "a flat list of numbers"
+        raise ScenarioError(f"{where} must be {want}. Got: {value!r}")
+    return arr
+
+
+def _num(where: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{where} must be a number. Got: {value!r}")
+    return float(value)
+
+
+def _check_keys(where: str, data: Mapping[str, Any], allowed: set[str]) -> None:
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+
+
+def from_mapping(data: Any, source: str = "scenario") -> Scenario:
+    """Build a :class:`Scenario` from a parsed YAML mapping; every bad key or value is named."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{source}: a scenario must be a mapping. Got: {type(data).__name__}")
+    _check_keys(source, data, _TOP_KEYS)
+    name = str(data.get("name", Path(source).stem))
+    agents = data.get("agents")
+    if not isinstance(agents, list) or not agents:
+        raise ScenarioError(f"{source}: 'agents' must be a non-empty list of {{start, goal, radius}}")
+    starts, goals, radii, headings = [], [], [], []
+    d: int | None = None
+    for i, a in enumerate(agents):
+        where = f"{source}: agents[{i}]"
+        if not isinstance(a, Mapping):
+            raise ScenarioError(f"{where} must be a mapping with start, goal, radius")
+        _check_keys(where, a, _AGENT_KEYS)
+        for key in ("start", "goal", "radius"):
+            if key not in a:
+                raise ScenarioError(f"{where}: missing key {key!r}")
+        s = _vec(f"{where}.start", a["start"], d)
+        d = s.shape[0]
+        starts.append(s)
+        goals.append(_vec(f"{where}.goal", a["goal"], d))
+        radii.append(_num(f"{where}.radius", a["radius"]))
+        if "heading" in a:
+            headings.append(_num(f"{where}.heading", a["heading"]))
+    if headings and len(headings) != len(agents):
+        raise ScenarioError(f"{source}: give a heading for every agent or for none")
+    obstacles = data.get("obstacles") or []
+    if not isinstance(obstacles, list):
+        raise ScenarioError(f"{source}: 'obstacles' must be a list of {{center, radius}}")
+    ox, orad = [], []
+    for j, o in enumerate(obstacles):
+        where = f"{source}: obstacles[{j}]"
+        if not isinstance(o, Mapping):
+            raise ScenarioError(f"{where} must be a mapping with center, radius")
+        _check_keys(where, o, _OBSTACLE_KEYS)
+        if "center" not in o or "radius" not in o:
+            raise ScenarioError(f"{where}: needs both 'center' and 'radius'")
+        ox.append(_vec(f"{where}.center", o["center"], d))
+        orad.append(_num(f"{where}.radius", o["radius"]))
+    params = data.get("params") or {}
+    if not isinstance(params, Mapping):
+        raise ScenarioError(f"{source}: 'params' must be a mapping of parameter names to values")
+    steps = data.get("steps", 500)
+    if isinstance(steps, bool) or not isinstance(steps, int):
+        raise ScenarioError(f"{source}: steps must be a positive integer. Got: {steps!r}")
+    tol = data.get("goal_tolerance")
+    if d is None:  # unreachable: agents is non-empty
+        raise ScenarioError(f"{source}: no agents")
+    return Scenario(
+        name=name, starts=np.array(starts), goals=np.array(goals), radii=np.array(radii),
+        obstacles_x=np.array(ox).reshape(-1, d), obstacles_r=np.array(orad),
+        dt=_num(f"{source}: dt", data.get("dt", 0.05)), steps=steps,
+        goal_tolerance=None if tol is None else _num(f"{source}: goal_tolerance", tol),
+        dynamics=str(data.get("dynamics", "single_integrator")),
+        projection_distance=_num(f"{source}: projection_distance", data.get("projection_distance", 0.05)),
+        headings=np.array(headings) if headings else None, params=dict(params),
+        preset=None if data.get("preset") is None else str(data["preset"]),
+        description=str(data.get("description", "")),
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a YAML scenario file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"scenario file not found: {str(p)!r}")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{p}: not valid YAML: {exc}") from None
+    return from_mapping(data, source=str(p))

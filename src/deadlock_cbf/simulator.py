@@ -1,0 +1,196 @@
+"""The multi-agent simulator: a state dataclass and a pure ``step``; :func:`simulate` records a whole run.
+
+Every step, each agent computes its own command from its own observation (what it senses, plus the risk its
+neighbours broadcast), then the dynamics are integrated:
+
+* single integrators: x⁺ = x + dt·u (with α·dt ≤ 1 this keeps h ≥ 0 exactly, since h is convex in x_i − x_j);
+* unicycles (Section V-C): the controlled point is x = p + l(cos φ, sin φ); the single-integrator command maps to
+  (v, ω_r) = [[cos φ, sin φ], [−sin φ / l, cos φ / l]] u, integrated exactly along the arc.  The controller
+  radius is the body radius + l, so keeping the controlled points apart keeps the bodies apart.
+* rotations: 2D θ += dt·ω; Q ← Q exp(dt ω̂) (exact for constant ω).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .controller import CommandBatch, Controller
+from .rotation import initial_rotation, integrate_rotation
+from .scenarios import Scenario
+from .sensing import observe
+
+__all__ = ["SimState", "initial_state", "step", "simulate", "Trajectory"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SimState:
+    """Joint state of all agents (agent axis first).
+
+    Attributes:
+        t: time [s].  x: controlled points (N, d).  Q: rotations (N, d, d).  theta: unwrapped 2D angles (N,)
+        (None in 3D).  u_last: last applied velocities (N, d).  pose: unicycle poses (N, 3) = (p_x, p_y, φ) or None.
+    """
+
+    t: float
+    x: Array
+    Q: Array
+    theta: Array | None
+    u_last: Array
+    pose: Array | None = None
+
+
+def initial_state(scenario: Scenario, controller: Controller) -> SimState:
+    """State at t = 0: rotations at θ₀, zero last velocities, unicycles facing their goals unless given."""
+    n, d = scenario.n_agents, scenario.dim
+    theta0 = controller.params.theta0
+    pose = None
+    x = scenario.starts.astype(float).copy()
+    if scenario.dynamics == "unicycle":
+        heading = scenario.headings
+        if heading is None:
+            e = scenario.goals - scenario.starts
+            heading = np.arctan2(e[:, 1], e[:, 0])
+        # the scenario gives the controlled points; the body centre sits l behind
+        l_ = scenario.projection_distance
+        body = x - l_ * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        pose = np.concatenate([body, heading[:, None]], axis=1)
+    return SimState(
+        t=0.0, x=x, Q=initial_rotation(theta0, d, n), theta=np.full(n, theta0) if d == 2 else None,
+        u_last=np.zeros((n, d)), pose=pose,
+    )
+
+
+def step(scenario: Scenario, state: SimState, controller: Controller) -> tuple[SimState, CommandBatch]:
+    """Advance all agents by one step of ``scenario.dt``; returns the new state and the commands."""
+    p = controller.params
+    radii = scenario.control_radii
+    args = (state.x, scenario.goals, radii, state.Q, state.u_last, scenario.obstacles_x, scenario.obstacles_r,
+            p.sensing_radius)
+    obs = observe(*args)
+    if p.responsibility == "risk":  # each agent broadcasts its own risk, then every agent uses its neighbours'
+        obs = observe(*args, risk=controller.risk(obs))
+    cmd = controller.command_batch(obs, validate=False)
+    dt = scenario.dt
+    omega = cmd.omega
+    Q = integrate_rotation(state.Q, omega, dt) if controller.method != "clf-cbf" else state.Q
+    theta = None if state.theta is None else state.theta + dt * omega[:, 0]
+    pose = None
+    if scenario.dynamics == "unicycle":
+        assert state.pose is not None  # set by initial_state for unicycles
+        pose = _unicycle_step(state.pose, cmd.u, scenario.projection_distance, dt)
+        l_ = scenario.projection_distance
+        x = pose[:, :2] + l_ * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+    else:
+        x = state.x + dt * cmd.u
+    return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=cmd.u, pose=pose), cmd
+
+
+def unicycle_commands(pose: Array, u: Array, l_: float) -> Array:
+    """(v, ω_r) (N, 2) of the near-identity diffeomorphism for single-integrator commands u (N, 2)."""
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    return np.stack([c * u[:, 0] + s * u[:, 1], (-s * u[:, 0] + c * u[:, 1]) / l_], axis=1)
+
+
+def _unicycle_step(pose: Array, u: Array, l_: float, dt: float) -> Array:
+    vw = unicycle_commands(pose, u, l_)
+    v, w = vw[:, 0], vw[:, 1]
+    phi = pose[:, 2]
+    phi1 = phi + w * dt
+    small = np.abs(w) < 1e-9
+    ws = np.where(small, 1.0, w)
+    dx = np.where(small, v * dt * np.cos(phi), v / ws * (np.sin(phi1) - np.sin(phi)))
+    dy = np.where(small, v * dt * np.sin(phi), v / ws * (np.cos(phi) - np.cos(phi1)))
+    return np.stack([pose[:, 0] + dx, pose[:, 1] + dy, phi1], axis=1)
+
+
+@dataclass
+class Trajectory:
+    """A recorded run, time first and agent second (see the README for the npz layout)."""
+
+    scenario: Scenario
+    method: str
+    params: dict[str, object]
+    t: Array  #: (K+1,)
+    x: Array  #: (K+1, N, d)
+    u: Array  #: (K, N, d)
+    Q: Array  #: (K+1, N, d, d)
+    theta: Array | None  #: (K+1, N) in 2D
+    omega: Array  #: (K, N, k)
+    delta: Array  #: (K, N)
+    zeta: Array  #: (K, N)
+    risk: Array  #: (K, N)
+    fallback: NDArray[np.bool_]  #: (K, N)
+    pose: Array | None  #: (K+1, N, 3) unicycles
+    vw: Array | None  #: (K, N, 2) unicycle (v, ω) commands
+    wall_time_s: float
+
+    @property
+    def steps(self) -> int:
+        return int(self.u.shape[0])
+
+    def arrays(self) -> dict[str, Array]:
+        """Everything as named arrays, as written to ``trajectory.npz``."""
+        sc = self.scenario
+        out: dict[str, Array] = {
+            "t": self.t, "x": self.x, "u": self.u, "Q": self.Q, "omega": self.omega, "delta": self.delta,
+            "zeta": self.zeta, "risk": self.risk, "fallback": self.fallback, "goals": sc.goals,
+            "radii": sc.control_radii, "body_radii": sc.radii, "obstacles_x": sc.obstacles_x,
+            "obstacles_r": sc.obstacles_r,
+        }
+        if self.theta is not None:
+            out["theta"] = self.theta
+        if self.pose is not None and self.vw is not None:
+            out["pose"] = self.pose
+            out["vw"] = self.vw
+        return out
+
+
+def simulate(
+    scenario: Scenario,
+    controller: Controller,
+    steps: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> Trajectory:
+    """Run ``scenario`` for ``steps`` (default ``scenario.steps``) with ``controller`` and record everything."""
+    k = scenario.steps if steps is None else steps
+    state = initial_state(scenario, controller)
+    n, d = scenario.n_agents, scenario.dim
+    kr = d * (d - 1) // 2
+    xs, Qs = np.empty((k + 1, n, d)), np.empty((k + 1, n, d, d))
+    us, om = np.empty((k, n, d)), np.empty((k, n, kr))
+    delta, zeta, risk = np.empty((k, n)), np.empty((k, n)), np.empty((k, n))
+    fb = np.zeros((k, n), dtype=bool)
+    th = np.empty((k + 1, n)) if d == 2 else None
+    pose = np.empty((k + 1, n, 3)) if scenario.dynamics == "unicycle" else None
+    vw = np.empty((k, n, 2)) if pose is not None else None
+    xs[0], Qs[0] = state.x, state.Q
+    if th is not None and state.theta is not None:
+        th[0] = state.theta
+    if pose is not None and state.pose is not None:
+        pose[0] = state.pose
+    start = time.perf_counter()
+    for i in range(k):
+        prev = state
+        state, cmd = step(scenario, state, controller)
+        xs[i + 1], Qs[i + 1], us[i], om[i] = state.x, state.Q, cmd.u, cmd.omega
+        delta[i], zeta[i], risk[i], fb[i] = cmd.delta, cmd.zeta, cmd.risk, cmd.fallback
+        if th is not None and state.theta is not None:
+            th[i + 1] = state.theta
+        if pose is not None and vw is not None and state.pose is not None and prev.pose is not None:
+            pose[i + 1] = state.pose
+            vw[i] = unicycle_commands(prev.pose, cmd.u, scenario.projection_distance)
+        if progress is not None:
+            progress(1)
+    wall = time.perf_counter() - start
+    return Trajectory(
+        scenario=scenario, method=controller.method, params=controller.params.to_dict(),
+        t=scenario.dt * np.arange(k + 1), x=xs, u=us, Q=Qs, theta=th, omega=om, delta=delta, zeta=zeta,
+        risk=risk, fallback=fb, pose=pose, vw=vw, wall_time_s=wall,
+    )
