@@ -176,7 +176,7 @@ class Controller:
             dead = self.measure.evaluate(clf, bar)
             aux = auxiliary_barrier(dead, bar, p.epsilon, p.psi_width)
             aux_mask = obs.mask & (zeta >= p.zeta_min)[:, None] & (aux.psi > p.psi_min)
-            degenerate = (aux_mask & (dead.D <= _D_TOL * dead.scale)).any(axis=1)
+            degenerate = np.asarray((aux_mask & (dead.D <= _D_TOL * dead.scale)).any(axis=1))
         else:
             clf = clf._replace(dVq_domega=np.zeros_like(clf.dVq_domega))
         qp = build_qp(p, clf, bar, aux, zeta, weight, obs.mask, aux_mask)

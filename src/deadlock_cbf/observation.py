@@ -198,10 +198,10 @@ class ObservationBatch:
             mask[i, :kn + km] = True
         batch = cls(
             x=np.stack([o.x for o in observations]),
-            goal=np.stack([o.goal for o in observations]),  # type: ignore[misc]
+            goal=np.stack([o.goal for o in observations]),
             radius=np.array([o.radius for o in observations]),
-            Q=np.stack([o.Q for o in observations]),  # type: ignore[misc]
-            u_last=np.stack([o.u_last for o in observations]),  # type: ignore[misc]
+            Q=np.stack([np.asarray(o.Q) for o in observations]),
+            u_last=np.stack([np.asarray(o.u_last) for o in observations]),
             other_x=other_x, other_radius=other_r, other_u=other_u, other_risk=other_risk,
             other_static=static, mask=mask,
         )

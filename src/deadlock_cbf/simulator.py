@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -135,10 +136,10 @@ class Trajectory:
     def steps(self) -> int:
         return int(self.u.shape[0])
 
-    def arrays(self) -> dict[str, Array]:
+    def arrays(self) -> dict[str, NDArray[Any]]:
         """Everything as named arrays, as written to ``trajectory.npz``."""
         sc = self.scenario
-        out: dict[str, Array] = {
+        out: dict[str, NDArray[Any]] = {
             "t": self.t, "x": self.x, "u": self.u, "Q": self.Q, "omega": self.omega, "delta": self.delta,
             "zeta": self.zeta, "risk": self.risk, "fallback": self.fallback, "goals": sc.goals,
             "radii": sc.control_radii, "body_radii": sc.radii, "obstacles_x": sc.obstacles_x,
@@ -191,6 +192,6 @@ def simulate(
     wall = time.perf_counter() - start
     return Trajectory(
         scenario=scenario, method=controller.method, params=controller.params.to_dict(),
-        t=scenario.dt * np.arange(k + 1), x=xs, u=us, Q=Qs, theta=th, omega=om, delta=delta, zeta=zeta,
+        t=scenario.dt * np.arange(k + 1, dtype=float), x=xs, u=us, Q=Qs, theta=th, omega=om, delta=delta, zeta=zeta,
         risk=risk, fallback=fb, pose=pose, vw=vw, wall_time_s=wall,
     )

@@ -13,13 +13,15 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import expit
 
+from numpy.typing import NDArray
+
 from .base import Array, BarrierTerms
 
 __all__ = ["cbf_risk", "indicator"]
 
 
 def cbf_risk(
-    barrier: BarrierTerms, u_self: Array, u_other: Array, mask: Array, alpha: float, phi: float
+    barrier: BarrierTerms, u_self: Array, u_other: Array, mask: NDArray[np.bool_], alpha: float, phi: float
 ) -> tuple[Array, Array]:
     """Risk R_i (N,) and the number of sensed others (N,).
 

@@ -1,0 +1,125 @@
+"""The ``deadlock-cbf`` command line: ``list``, ``params``, ``run``, ``reproduce``.
+
+Errors are one line on stderr and exit status 2; no traceback, no half-written output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from . import __version__
+from .builtins import BUILTINS
+from .controller import METHODS
+from .errors import DeadlockCBFError
+from .params import PARAM_DOCS, PRESETS
+
+__all__ = ["main", "build_parser"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="deadlock-cbf", description=__doc__.splitlines()[0])
+    ap.add_argument("--version", action="version", version=f"deadlock-cbf {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    sub.add_parser("list", help="list the built-in scenarios")
+
+    pp = sub.add_parser("params", help="print the parameters of a preset with symbols and units")
+    pp.add_argument("--preset", choices=sorted(PRESETS), default="default")
+
+    rp = sub.add_parser("run", help="simulate one scenario with one method")
+    rp.add_argument("scenario", help="built-in name (see 'list') or path to a YAML scenario")
+    rp.add_argument("--method", choices=METHODS, required=True)
+    rp.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                    help="parameter preset (default: the scenario's preset:, else 'default')")
+    rp.add_argument("--agents", type=int, default=None, help="number of agents (built-ins that take N)")
+    rp.add_argument("--steps", type=int, default=None, help="number of steps (default: the scenario's)")
+    rp.add_argument("--seed", type=int, default=None,
+                    help="seeded trial: random rotation + small start jitter (default: exact scenario)")
+    rp.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
+    rp.add_argument("--solver", default="daqp", help="QP backend: daqp (default), quadprog, clarabel")
+    rp.add_argument("--out", required=True, help="output folder (created; must be empty unless --overwrite)")
+    rp.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
+    rp.add_argument("--plot", action="store_true", help="write PNG plots")
+    rp.add_argument("--animate", action="store_true", help="write an animation (MP4 with ffmpeg, else GIF)")
+
+    rr = sub.add_parser("reproduce", help="regenerate every result of the paper's Section V")
+    rr.add_argument("--out", required=True, help="output folder")
+    rr.add_argument("--overwrite", action="store_true")
+    rr.add_argument("--jobs", type=int, default=None, help="worker processes (default: up to 2)")
+    rr.add_argument("--quick", action="store_true",
+                    help="a small smoke version (N = 4, 5; 2 trials; 150 steps) — not the paper's numbers")
+    return ap
+
+
+def _list() -> None:
+    width = max(len(n) for n in BUILTINS)
+    for name, b in BUILTINS.items():
+        n = f"N={b.default_agents}" + ("" if b.fixed_agents else ", --agents")
+        print(f"{name:<{width}}  {b.description} ({n})")
+
+
+def _params(name: str) -> None:
+    p = PRESETS[name]
+    for key, (sym, unit, doc) in PARAM_DOCS.items():
+        print(f"{key:<16} {sym:<6} = {getattr(p, key)!r:<22} [{unit}]  {doc}")
+
+
+def _run(args: argparse.Namespace) -> None:
+    from .runner import output_dir, parse_set, resolve_params, resolve_scenario, run, write_run
+
+    scenario = resolve_scenario(args.scenario, args.agents, args.seed)
+    params, preset_name = resolve_params(scenario, args.preset, parse_set(args.set))
+    with output_dir(args.out, args.overwrite) as tmp:
+        traj = run(scenario, args.method, params, steps=args.steps, solver=args.solver)
+        metrics = write_run(traj, tmp, {"preset": preset_name, "seed": args.seed, "solver": args.solver},
+                            plot=args.plot, animate=args.animate)
+    keys = ("all_reached", "mean_final_distance", "min_separation", "collisions", "deadlocked", "fallbacks",
+            "wall_time_s")
+    print(json.dumps({k: metrics[k] for k in keys}))
+    print(f"wrote {args.out}")
+
+
+def _reproduce(args: argparse.Namespace) -> None:
+    from tqdm import tqdm
+
+    from .reproduce import _jobs, reproduce
+    from .runner import output_dir
+
+    kw = {"ns": (4, 5), "trials": 2, "steps": 150} if args.quick else {}
+    total = len(_jobs(kw.get("ns", range(4, 13)), kw.get("trials", 10), kw.get("steps", 500)))  # type: ignore[arg-type]
+    with output_dir(args.out, args.overwrite) as tmp, tqdm(total=total, desc="reproduce", unit="run") as bar:
+        summary = reproduce(tmp, jobs=args.jobs, progress=bar.update, **kw)  # type: ignore[arg-type]
+    for p, res in summary["presets"].items():
+        held = [k for k, v in res["claims"].items() if v["held"]]
+        print(f"{p}: claims reproduced {len(held)}/4: {', '.join(held) or 'none'}")
+    print(f"wrote {args.out} (summary.md, summary.json, figures)")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "list":
+            _list()
+        elif args.command == "params":
+            _params(args.preset)
+        elif args.command == "run":
+            _run(args)
+        elif args.command == "reproduce":
+            _reproduce(args)
+    except DeadlockCBFError as exc:
+        print(f"deadlock-cbf: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"deadlock-cbf: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("deadlock-cbf: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

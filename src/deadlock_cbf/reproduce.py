@@ -1,0 +1,266 @@
+"""``deadlock-cbf reproduce``: every result of the paper's Section V, for the ``paper`` and ``default`` presets.
+
+* Fig. 1a — mean distance to goal over time, the three methods, ``paper-swap``;  Fig. 1b — mean ζ, first 300 steps.
+* Fig. 2 — trajectories of ``clf-cbf`` and ``deadlock-resolution``;  Fig. 3 — six snapshots of ``adaptive``.
+* Fig. 4 — mean distance to goal at step 500 for N = 4…12 (``circle-swap``), ten seeded trials (seeds 1…10),
+  min/max error bars, the three methods.
+* the real-robot run in simulation — ``obstacle-swap`` (4 unicycles, one static obstacle), the three methods.
+
+``summary.json`` / ``summary.md`` hold the numbers behind every figure and, per preset, whether each of the paper's
+four claims reproduced.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .builtins import builtin
+from .controller import METHODS
+from .metrics import compute_metrics, distance_to_goal
+from .params import preset
+from .runner import run
+from .simulator import Trajectory
+
+__all__ = ["reproduce", "FIG1_STEPS", "SNAPSHOT_STEPS"]
+
+FIG1_STEPS = (50, 70, 100, 200, 300, 500)
+SNAPSHOT_STEPS = (25, 50, 75, 100, 200, 500)
+PRESETS = ("paper", "default")
+
+
+@dataclass(frozen=True)
+class Job:
+    kind: str  # "swap", "circle" or "robot"
+    preset: str
+    method: str
+    n: int = 4
+    seed: int | None = None
+    steps: int | None = None
+
+
+def _run_job(job: Job) -> tuple[Job, Any]:
+    name = {"swap": "paper-swap", "circle": "circle-swap", "robot": "obstacle-swap"}[job.kind]
+    sc = builtin(name, job.n if job.kind == "circle" else None).perturbed(job.seed)
+    traj = run(sc, job.method, preset(job.preset), steps=job.steps)
+    if job.kind == "circle":
+        m = compute_metrics(traj)
+        return job, {"final": m["mean_final_distance"], "all_reached": m["all_reached"],
+                     "collisions": m["collisions"], "min_separation": m["min_separation"],
+                     "fallbacks": m["fallbacks"]}
+    return job, traj
+
+
+def _jobs(ns: Sequence[int], trials: int, steps: int) -> list[Job]:
+    jobs: list[Job] = []
+    for p in PRESETS:
+        for m in METHODS:
+            jobs.append(Job("swap", p, m, steps=steps))
+            jobs.append(Job("robot", p, m, steps=None if steps >= 500 else steps))
+            for n in ns:
+                for s in range(1, trials + 1):
+                    jobs.append(Job("circle", p, m, n=n, seed=s, steps=steps))
+    return jobs
+
+
+def _first_below(curve: np.ndarray, level: float = 0.5) -> int | None:
+    idx = np.flatnonzero(curve < level)
+    return int(idx[0]) if idx.size else None
+
+
+def _fig1_numbers(traj: Trajectory) -> dict[str, Any]:
+    curve = distance_to_goal(traj).mean(axis=1)
+    progress = curve[0] - curve
+    done95 = np.flatnonzero(progress >= 0.95 * progress[-1]) if progress[-1] > 0 else np.array([0])
+    return {
+        "mean_distance": {str(k): float(curve[min(k, len(curve) - 1)]) for k in FIG1_STEPS},
+        "first_step_below_0.5": _first_below(curve),
+        "step_95pct_progress": int(done95[0]),
+        "zeta_switches": compute_metrics(traj)["zeta_switches"],
+    }
+
+
+def _claims(fig1: dict[str, Any], fig4: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    clf, dr, ad = fig1["clf-cbf"], fig1["deadlock-resolution"], fig1["adaptive"]
+    c1 = clf["first_step_below_0.5"] is None and 50 <= clf["step_95pct_progress"] <= 100
+    c2 = dr["first_step_below_0.5"] is not None and ad["first_step_below_0.5"] is not None
+    c3 = c2 and ad["first_step_below_0.5"] < dr["first_step_below_0.5"]
+    lower = {n: fig4["adaptive"][n]["mean"] < fig4["deadlock-resolution"][n]["mean"] for n in fig4["adaptive"]}
+    c4 = all(lower.values())
+    return {
+        "clf_cbf_stalls_near_t70": {
+            "held": bool(c1),
+            "evidence": f"clf-cbf never below 0.5; 95 % of its progress done by step {clf['step_95pct_progress']}, "
+                        f"mean distance {clf['mean_distance']['500']:.2f} at step 500",
+        },
+        "both_resolutions_reach_goals": {
+            "held": bool(c2),
+            "evidence": f"first step below 0.5: deadlock-resolution {dr['first_step_below_0.5']}, "
+                        f"adaptive {ad['first_step_below_0.5']}; at step 500: {dr['mean_distance']['500']:.2f}, "
+                        f"{ad['mean_distance']['500']:.2f}",
+        },
+        "adaptive_converges_earlier": {
+            "held": bool(c3),
+            "evidence": f"first step below 0.5: adaptive {ad['first_step_below_0.5']} vs deadlock-resolution "
+                        f"{dr['first_step_below_0.5']}",
+        },
+        "adaptive_lower_distance_up_to_12": {
+            "held": bool(c4),
+            "evidence": "adaptive < deadlock-resolution at step 500 for N = "
+                        + ", ".join(f"{n}: {'yes' if v else 'no'}" for n, v in lower.items()),
+        },
+    }
+
+
+def reproduce(
+    out: Path,
+    ns: Sequence[int] = tuple(range(4, 13)),
+    trials: int = 10,
+    steps: int = 500,
+    jobs: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
+    """Run every experiment, write the figures, ``summary.json`` and ``summary.md`` into the folder ``out``."""
+    from . import plotting
+
+    work = _jobs(ns, trials, steps)
+    workers = jobs if jobs is not None else min(2, os.cpu_count() or 1)
+    results: list[tuple[Job, Any]] = []
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for res in pool.map(_run_job, work, chunksize=4):
+                results.append(res)
+                if progress:
+                    progress(1)
+    else:
+        for job in work:
+            results.append(_run_job(job))
+            if progress:
+                progress(1)
+
+    summary: dict[str, Any] = {"settings": {"ns": list(ns), "trials": trials, "steps": steps,
+                                            "seeds": list(range(1, trials + 1))}, "presets": {}}
+    swaps: dict[str, dict[str, Trajectory]] = {p: {} for p in PRESETS}
+    robots: dict[str, dict[str, Trajectory]] = {p: {} for p in PRESETS}
+    circles: dict[str, dict[str, dict[int, list[dict[str, Any]]]]] = {
+        p: {m: {n: [] for n in ns} for m in METHODS} for p in PRESETS}
+    for job, res in results:
+        if job.kind == "swap":
+            swaps[job.preset][job.method] = res
+        elif job.kind == "robot":
+            robots[job.preset][job.method] = res
+        else:
+            circles[job.preset][job.method][job.n].append(res)
+
+    for p in PRESETS:
+        fig1 = {m: _fig1_numbers(swaps[p][m]) for m in METHODS}
+        fig4 = {m: {n: _agg(circles[p][m][n]) for n in ns} for m in METHODS}
+        robot = {}
+        for m in METHODS:
+            mt = compute_metrics(robots[p][m])
+            robot[m] = {k: mt[k] for k in ("all_reached", "mean_final_distance", "time_to_goal", "min_separation",
+                                           "collisions", "fallbacks")}
+        summary["presets"][p] = {"params": preset(p).to_dict(), "fig1": fig1,
+                                 "fig4": {m: {str(n): v for n, v in rows.items()} for m, rows in fig4.items()},
+                                 "robot": robot, "claims": _claims(fig1, fig4)}
+    _figures(plotting, out, swaps, robots, {p: {m: {n: (v["mean"], v["min"], v["max"]) for n, v in
+                                                    {n: _agg(circles[p][m][n]) for n in ns}.items()}
+                                                for m in METHODS} for p in PRESETS})
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "summary.md").write_text(summary_markdown(summary))
+    return summary
+
+
+def _agg(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    vals = np.array([r["final"] for r in rows])
+    return {"mean": float(vals.mean()), "min": float(vals.min()), "max": float(vals.max()),
+            "success": int(sum(r["all_reached"] for r in rows)), "trials": len(rows),
+            "collisions": int(sum(r["collisions"] for r in rows)),
+            "min_separation": float(min(r["min_separation"] for r in rows)),
+            "fallbacks": int(sum(r["fallbacks"] for r in rows))}
+
+
+def _figures(plotting: Any, out: Path, swaps: dict[str, dict[str, Trajectory]],
+             robots: dict[str, dict[str, Trajectory]], fig4: dict[str, Any]) -> None:
+    plt = plotting.plt
+    specs: list[tuple[str, Callable[[Any, str], None], tuple[int, int]]] = [
+        ("fig1a_distance.png", lambda ax, p: plotting.plot_distance(swaps[p], ax=ax), (1, 1)),
+        ("fig1b_zeta.png", lambda ax, p: plotting.plot_zeta(swaps[p]["adaptive"], ax=ax, steps=300), (1, 1)),
+        ("fig4_final_distance.png", lambda ax, p: plotting.plot_final_distance(fig4[p], ax=ax), (1, 1)),
+    ]
+    for name, draw, _ in specs:
+        fig, axes = plt.subplots(1, len(PRESETS), figsize=(6 * len(PRESETS), 4), squeeze=False)
+        for ax, p in zip(axes[0], PRESETS):
+            draw(ax, p)
+            ax.set_title(f"{ax.get_title()} [{p} preset]".strip())
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+    for p in PRESETS:
+        fig, axes = plt.subplots(1, 2, figsize=(10, 5))
+        for ax, m in zip(axes, ("clf-cbf", "deadlock-resolution")):
+            plotting.plot_trajectories(swaps[p][m], ax=ax, title=f"{m} [{p}]")
+        fig.tight_layout()
+        fig.savefig(out / f"fig2_trajectories_{p}.png", dpi=110)
+        plt.close(fig)
+        axes = plotting.plot_snapshots(swaps[p]["adaptive"], SNAPSHOT_STEPS)
+        axes[0].figure.suptitle(f"adaptive [{p} preset]")
+        axes[0].figure.tight_layout()
+        axes[0].figure.savefig(out / f"fig3_snapshots_{p}.png", dpi=90)
+        plt.close(axes[0].figure)
+        fig, axes = plt.subplots(1, 3, figsize=(15, 5))
+        for ax, m in zip(axes, METHODS):
+            plotting.plot_trajectories(robots[p][m], ax=ax, title=f"obstacle-swap, {m} [{p}]")
+        fig.tight_layout()
+        fig.savefig(out / f"robot_obstacle_swap_{p}.png", dpi=100)
+        plt.close(fig)
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "never"
+    if isinstance(v, float):
+        return f"{v:.2f}"
+    return str(v)
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    """The summary as Markdown tables."""
+    lines = ["# Reproduction of Section V", ""]
+    s = summary["settings"]
+    lines.append(f"Fig. 4: N = {s['ns'][0]}…{s['ns'][-1]}, {s['trials']} trials (seeds {s['seeds'][0]}…"
+                 f"{s['seeds'][-1]}), {s['steps']} steps of 0.05 s.")
+    for p, res in summary["presets"].items():
+        lines += ["", f"## `{p}` preset", "", "### Fig. 1 — mean distance to goal, paper-swap", ""]
+        lines.append("| method | " + " | ".join(f"step {k}" for k in FIG1_STEPS) + " | first below 0.5 | ζ switches |")
+        lines.append("|---" * (len(FIG1_STEPS) + 3) + "|")
+        for m, row in res["fig1"].items():
+            vals = " | ".join(_fmt(row["mean_distance"][str(k)]) for k in FIG1_STEPS)
+            lines.append(f"| {m} | {vals} | {_fmt(row['first_step_below_0.5'])} | {row['zeta_switches']} |")
+        lines += ["", "### Fig. 4 — mean distance at the last step (mean [min, max]; successes/trials)", ""]
+        ns = list(next(iter(res["fig4"].values())).keys())
+        lines.append("| method | " + " | ".join(f"N={n}" for n in ns) + " |")
+        lines.append("|---" * (len(ns) + 1) + "|")
+        for m, rows in res["fig4"].items():
+            cells = [f"{v['mean']:.2f} [{v['min']:.2f}, {v['max']:.2f}]; {v['success']}/{v['trials']}"
+                     for v in rows.values()]
+            lines.append(f"| {m} | " + " | ".join(cells) + " |")
+        collisions = sum(v["collisions"] for rows in res["fig4"].values() for v in rows.values())
+        lines += ["", f"Collisions over all Fig. 4 runs: {collisions}.", "",
+                  "### Real-robot run in simulation (obstacle-swap, unicycles)", "",
+                  "| method | all reached | mean final distance | min separation | collisions | fallbacks |",
+                  "|---|---|---|---|---|---|"]
+        for m, r in res["robot"].items():
+            lines.append(f"| {m} | {r['all_reached']} | {_fmt(r['mean_final_distance'])} | "
+                         f"{r['min_separation']:.3g} | {r['collisions']} | {r['fallbacks']} |")
+        lines += ["", "### The paper's claims", "", "| claim | reproduced | evidence |", "|---|---|---|"]
+        for name, c in res["claims"].items():
+            lines.append(f"| {name} | {'yes' if c['held'] else '**no**'} | {c['evidence']} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,116 @@
+"""One run from the command line's point of view: resolve scenario and parameters, simulate, write the outputs.
+
+Parameter precedence (lowest first): the preset (``--preset``, else the scenario's ``preset:``, else
+``default``), then the scenario's ``params:``, then ``--set NAME=VALUE``.
+
+Outputs are written into a temporary folder beside ``out`` and moved into place only when complete, so a failed
+run never leaves a half-written folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .builtins import BUILTINS, builtin
+from .controller import Controller
+from .errors import DeadlockCBFError, InvalidParameterError
+from .metrics import compute_metrics
+from .params import Params, preset
+from .scenarios import Scenario, load_scenario
+from .simulator import Trajectory, simulate
+
+__all__ = ["resolve_scenario", "resolve_params", "parse_set", "run", "write_run", "output_dir"]
+
+
+def resolve_scenario(name_or_path: str, agents: int | None = None, seed: int | None = None) -> Scenario:
+    """A built-in scenario by name, or a YAML file by path, optionally resized and perturbed by ``seed``."""
+    if name_or_path in BUILTINS:
+        sc = builtin(name_or_path, agents)
+    else:
+        if agents is not None:
+            raise DeadlockCBFError(
+                f"--agents only applies to built-in scenarios; {name_or_path!r} is a file (edit its agents list)"
+            )
+        if not (name_or_path.endswith((".yaml", ".yml")) or Path(name_or_path).exists()):
+            raise DeadlockCBFError(
+                f"unknown scenario {name_or_path!r}: not a built-in ({', '.join(BUILTINS)}) nor a YAML file"
+            )
+        sc = load_scenario(name_or_path)
+    return sc.perturbed(seed)
+
+
+def parse_set(items: list[str] | None) -> dict[str, Any]:
+    """``["q=100", "u_max=null"]`` -> ``{"q": 100, "u_max": None}`` (values parsed as YAML scalars/lists)."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise InvalidParameterError(f"--set expects NAME=VALUE. Got: {item!r}")
+        name, _, raw = item.partition("=")
+        try:
+            out[name.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise InvalidParameterError(f"--set {name}: cannot parse the value {raw!r}") from None
+    return out
+
+
+def resolve_params(scenario: Scenario, preset_name: str | None, overrides: Mapping[str, Any]) -> tuple[Params, str]:
+    """Parameters for a run and the name of the preset they start from."""
+    name = preset_name or scenario.preset or "default"
+    params = Params.from_mapping(scenario.params, base=preset(name))
+    return Params.from_mapping(overrides, base=params), name
+
+
+def run(
+    scenario: Scenario, method: str, params: Params, steps: int | None = None, solver: str = "daqp"
+) -> Trajectory:
+    """Simulate ``scenario`` with ``method`` and ``params``."""
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
+        raise DeadlockCBFError(f"--steps must be a positive integer. Got {steps!r}")
+    return simulate(scenario, Controller(method, params, solver=solver), steps=steps)
+
+
+@contextlib.contextmanager
+def output_dir(out: str | Path, overwrite: bool = False) -> Iterator[Path]:
+    """A temporary folder that becomes ``out`` when the block finishes without error."""
+    target = Path(out)
+    if target.exists() and not target.is_dir():
+        raise DeadlockCBFError(f"--out {str(target)!r} exists and is not a folder")
+    if target.is_dir() and any(target.iterdir()) and not overwrite:
+        raise DeadlockCBFError(f"--out {str(target)!r} is not empty; choose another folder or pass --overwrite")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if target.exists():
+        shutil.rmtree(target)
+    os.replace(tmp, target)
+
+
+def write_run(traj: Trajectory, out: Path, meta: Mapping[str, Any], plot: bool = False,
+              animate: bool = False) -> dict[str, Any]:
+    """Write ``metrics.json``, ``trajectory.npz``, ``scenario.yaml`` (and plots) into the folder ``out``."""
+    metrics = compute_metrics(traj, **meta)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    np.savez_compressed(out / "trajectory.npz", **traj.arrays())  # type: ignore[arg-type]
+    (out / "scenario.yaml").write_text(yaml.safe_dump(traj.scenario.to_mapping(), sort_keys=False))
+    if plot or animate:
+        from . import plotting
+
+        if plot:
+            plotting.save_run_plots(traj, out)
+        if animate:
+            plotting.animate(traj, out / "animation.mp4")
+    return metrics

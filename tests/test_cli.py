@@ -1,0 +1,115 @@
+"""End-to-end command-line runs and the completeness of the written records."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from deadlock_cbf import Controller, Params
+from deadlock_cbf.cli import main
+from deadlock_cbf.sensing import observe
+
+
+def test_list(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("paper-swap", "circle-swap", "obstacle-swap", "head-on", "doorway", "crossing", "random-goals"):
+        assert name in out
+
+
+def test_run_writes_everything(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["run", "circle-swap", "--agents", "5", "--method", "adaptive", "--preset", "paper", "--steps", "60",
+               "--seed", "2", "--set", "q=20", "--out", str(out), "--plot"])
+    assert rc == 0
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("scenario", "method", "preset", "seed", "steps", "dt", "n_agents", "params", "reached", "all_reached",
+                "time_to_goal", "final_distance", "mean_final_distance", "min_separation", "collisions",
+                "deadlocked", "fallbacks", "wall_time_s"):
+        assert key in m, key
+    assert m["params"]["q"] == 20 and m["seed"] == 2 and m["steps"] == 60 and m["n_agents"] == 5
+    z = np.load(out / "trajectory.npz")
+    assert z["x"].shape == (61, 5, 2) and z["u"].shape == (60, 5, 2) and z["Q"].shape == (61, 5, 2, 2)
+    assert z["theta"].shape == (61, 5) and z["omega"].shape == (60, 5, 1) and z["fallback"].dtype == bool
+    for png in ("trajectories.png", "distance.png", "zeta.png"):
+        assert (out / png).stat().st_size > 1000
+
+
+def test_recompute_logged_commands(tmp_path):
+    """trajectory.npz + metrics.json are enough to recompute any agent's QP at any step."""
+    out = tmp_path / "r"
+    assert main(["run", "paper-swap", "--method", "adaptive", "--preset", "paper", "--steps", "80",
+                 "--set", "responsibility=risk", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    z = np.load(out / "trajectory.npz")
+    ctl = Controller(m["method"], Params.from_mapping(m["params"]))
+    for k in (0, 1, 37, 79):
+        u_last = z["u"][k - 1] if k > 0 else np.zeros_like(z["u"][0])
+        args = (z["x"][k], z["goals"], z["radii"], z["Q"][k], u_last, z["obstacles_x"], z["obstacles_r"])
+        obs = observe(*args)
+        cmd = ctl.command_batch(observe(*args, risk=ctl.risk(obs)))
+        np.testing.assert_allclose(cmd.u, z["u"][k], atol=1e-9)
+        np.testing.assert_allclose(cmd.zeta, z["zeta"][k], atol=1e-12)
+
+
+def test_yaml_scenario_and_precedence(tmp_path):
+    sc = {"name": "mine", "dt": 0.05, "steps": 30, "preset": "paper", "params": {"q": 50},
+          "agents": [{"start": [-10, 0], "goal": [10, 0], "radius": 2.0},
+                     {"start": [10, 0.5], "goal": [-10, 0], "radius": 2.0}],
+          "obstacles": [{"center": [0, 6], "radius": 1.0}]}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(sc))
+    out = tmp_path / "o"
+    assert main(["run", str(path), "--method", "clf-cbf", "--set", "alpha=2", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["preset"] == "paper" and m["params"]["q"] == 50 and m["params"]["alpha"] == 2
+    assert m["scenario"] == "mine"
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["run", "nowhere", "--method", "adaptive"], ["unknown scenario", "nowhere"]),
+        (["run", "paper-swap", "--method", "adaptive", "--set", "gama=1"], ["gama"]),
+        (["run", "paper-swap", "--method", "adaptive", "--set", "q"], ["NAME=VALUE"]),
+        (["run", "paper-swap", "--method", "adaptive", "--agents", "7"], ["fixed number"]),
+        (["run", "paper-swap", "--method", "adaptive", "--steps", "0"], ["--steps"]),
+        (["run", "missing.yaml", "--method", "adaptive"], ["not found", "missing.yaml"]),
+    ],
+)
+def test_cli_errors_are_one_line_and_leave_nothing(tmp_path, capsys, argv, words):
+    out = tmp_path / "never"
+    rc = main(argv + ["--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("deadlock-cbf: error:") and err.count("\n") == 1 and "Traceback" not in err
+    for w in words:
+        assert w in err
+    assert not out.exists()
+    assert not any(p.name.startswith(".never") for p in tmp_path.iterdir())
+
+
+def test_refuses_nonempty_out(tmp_path, capsys):
+    out = tmp_path / "full"
+    out.mkdir()
+    (out / "keep.txt").write_text("x")
+    assert main(["run", "head-on", "--method", "clf-cbf", "--steps", "5", "--out", str(out)]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert (out / "keep.txt").exists()
+
+
+def test_reproduce_quick(tmp_path):
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--quick", "--jobs", "1", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["presets"]) == {"paper", "default"}
+    for p in s["presets"].values():
+        assert set(p["claims"]) == {"clf_cbf_stalls_near_t70", "both_resolutions_reach_goals",
+                                    "adaptive_converges_earlier", "adaptive_lower_distance_up_to_12"}
+    assert (out / "summary.md").read_text().startswith("# Reproduction")
+    for png in ("fig1a_distance.png", "fig1b_zeta.png", "fig4_final_distance.png", "fig2_trajectories_paper.png",
+                "fig3_snapshots_paper.png", "robot_obstacle_swap_paper.png"):
+        assert (out / png).exists(), png

@@ -1,0 +1,145 @@
+"""Bad input gets a clear error of the library's own type, naming the bad value."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from deadlock_cbf import (
+    Controller,
+    InvalidInputError,
+    InvalidParameterError,
+    Observation,
+    Params,
+    ScenarioError,
+    SolverNotFoundError,
+    preset,
+)
+from deadlock_cbf.builtins import builtin
+from deadlock_cbf.scenarios import Scenario, from_mapping
+from deadlock_cbf.sensing import observe
+
+
+def _obs(**kw):
+    base = dict(x=[0.0, 0.0], goal=[5.0, 0.0], radius=1.0, Q=0.0, neighbor_x=[[3.0, 0.0]], neighbor_radius=[1.0])
+    base.update(kw)
+    return Observation(**base)
+
+
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        ({"x": [np.nan, 0.0]}, ["x", "finite", "nan"]),
+        ({"goal": [np.inf, 0.0]}, ["goal", "finite", "inf"]),
+        ({"x": [0.0, 0.0, 0.0]}, ["goal", "shape"]),
+        ({"radius": 0.0}, ["radius", "> 0", "0.0"]),
+        ({"radius": -1.0}, ["radius", "-1.0"]),
+        ({"neighbor_radius": [-2.0]}, ["neighbor_radius", "-2.0"]),
+        ({"neighbor_x": [[1.0, 2.0, 3.0]]}, ["neighbor_x", "shape"]),
+        ({"Q": np.ones((3, 3))}, ["Q", "shape"]),
+        ({"u_last": ["a", "b"]}, ["u_last", "numeric"]),
+    ],
+)
+def test_bad_observation(kw, words):
+    with pytest.raises(InvalidInputError) as err:
+        _obs(**kw)
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_bad_batch_shapes():
+    obs = observe(np.zeros((2, 2)) + [[0, 0], [9, 0]], np.ones((2, 2)), np.ones(2), np.stack([np.eye(2)] * 2),
+                  np.zeros((2, 2)))
+    obs.goal = np.ones((3, 2))
+    with pytest.raises(InvalidInputError, match="goal must have shape"):
+        Controller("adaptive").command_batch(obs)
+
+
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        ({"gamma": 0.0}, ["gamma", "> 0"]),
+        ({"q": -1.0}, ["q", "-1.0"]),
+        ({"epsilon": -0.1}, ["epsilon", ">= 0"]),
+        ({"psi_min": 1.5}, ["psi_min", "[0, 1)"]),
+        ({"alpha": float("nan")}, ["alpha", "finite"]),
+        ({"beta": "fast"}, ["beta", "real number", "fast"]),
+        ({"responsibility": "blame"}, ["responsibility", "blame"]),
+        ({"sensing_radius": 0.0}, ["sensing_radius", "> 0"]),
+        ({"u_max": -3.0}, ["u_max", "-3.0"]),
+        ({"rotation_center": [1.0]}, ["rotation_center"]),
+    ],
+)
+def test_bad_parameters(kw, words):
+    with pytest.raises(InvalidParameterError) as err:
+        Params(**kw)
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_unknown_parameter_name():
+    with pytest.raises(InvalidParameterError, match=r"unknown parameter name\(s\) \['gama'\]"):
+        Params.from_mapping({"gama": 1.0})
+    with pytest.raises(InvalidParameterError, match="gama"):
+        preset("paper").replace(gama=2.0)
+    with pytest.raises(InvalidParameterError, match="unknown preset"):
+        preset("fast")
+
+
+def test_unknown_method_and_solver():
+    with pytest.raises(InvalidParameterError, match="unknown method 'cbf'"):
+        Controller("cbf")
+    with pytest.raises(SolverNotFoundError, match="unknown QP solver 'gurobi'"):
+        Controller("adaptive", solver="gurobi")
+
+
+def test_rotation_center_dimension():
+    obs = observe(np.array([[0.0, 0.0, 0.0]]), np.ones((1, 3)), np.ones(1), np.eye(3)[None], np.zeros((1, 3)))
+    with pytest.raises(InvalidParameterError, match="rotation_center has 2 coordinates"):
+        Controller("adaptive", Params(rotation_center=(0.0, 0.0))).command_batch(obs)
+
+
+def test_risk_responsibility_needs_broadcast_risk():
+    with pytest.raises(InvalidInputError, match="broadcast risk"):
+        Controller("adaptive", Params(responsibility="risk")).command(_obs())
+
+
+def test_overlap_at_start():
+    with pytest.raises(ScenarioError, match=r"agents 0 and 1 overlap at the start \(h < 0\)"):
+        Scenario(name="x", starts=np.array([[0.0, 0.0], [1.0, 0.0]]), goals=np.zeros((2, 2)),
+                 radii=np.array([1.0, 1.0]))
+    with pytest.raises(ScenarioError, match="overlaps obstacle 0"):
+        Scenario(name="x", starts=np.array([[0.0, 0.0]]), goals=np.zeros((1, 2)), radii=np.array([1.0]),
+                 obstacles_x=np.array([[0.5, 0.0]]), obstacles_r=np.array([1.0]))
+
+
+@pytest.mark.parametrize(
+    "data, words",
+    [
+        ({"agents": [{"start": [0, 0], "goal": [1, 1], "radius": 1}], "speed": 3}, ["unknown key", "speed"]),
+        ({"agents": [{"start": [0, 0], "goal": [1, 1], "radius": 1, "colour": "red"}]}, ["agents[0]", "colour"]),
+        ({"agents": [{"start": [0, 0], "goal": [1, 1]}]}, ["missing key", "radius"]),
+        ({"agents": [{"start": [0, 0], "goal": [1, 1, 2], "radius": 1}]}, ["goal", "2 numbers"]),
+        ({"agents": [{"start": [0, 0], "goal": [1, 1], "radius": -1}]}, ["radius", "-1"]),
+        ({"agents": [{"start": [0, 0], "goal": [1, 1], "radius": 1}], "dt": 0}, ["dt", "> 0"]),
+        ({"agents": [{"start": [0, 0], "goal": [1, 1], "radius": 1}], "steps": 2.5}, ["steps", "2.5"]),
+        ({"agents": [{"start": [0, 0], "goal": [1, 1], "radius": 1}], "dynamics": "car"}, ["dynamics", "car"]),
+        ({"agents": [{"start": [0, 0], "goal": [1, 1], "radius": 1}], "params": {"gama": 1}}, ["gama"]),
+        ({"agents": [{"start": [0, 0], "goal": [1, 1], "radius": 1}], "obstacles": [{"center": [0, 5]}]},
+         ["obstacles[0]", "radius"]),
+        ({"agents": []}, ["agents"]),
+        ({"agents": [{"start": [0, 0, 0], "goal": [1, 1, 1], "radius": 1}], "dynamics": "unicycle"}, ["unicycle"]),
+    ],
+)
+def test_bad_scenarios(data, words):
+    with pytest.raises(ScenarioError) as err:
+        from_mapping(data, source="bad.yaml")
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_builtin_errors():
+    with pytest.raises(ScenarioError, match="unknown scenario"):
+        builtin("nope")
+    with pytest.raises(ScenarioError, match="fixed number of agents"):
+        builtin("paper-swap", 5)
