@@ -11,9 +11,8 @@ empty set would otherwise read as risk φ.
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import expit
-
 from numpy.typing import NDArray
+from scipy.special import expit
 
 from .base import Array, BarrierTerms
 
