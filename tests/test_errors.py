@@ -96,7 +96,7 @@ def test_unknown_method_and_solver():
 def test_rotation_center_dimension():
     obs = observe(np.array([[0.0, 0.0, 0.0]]), np.ones((1, 3)), np.ones(1), np.eye(3)[None], np.zeros((1, 3)))
     with pytest.raises(InvalidParameterError, match="rotation_center has 2 coordinates"):
-        Controller("adaptive", Params(rotation_center=(0.0, 0.0))).command_batch(obs)
+        Controller("adaptive", preset("paper").replace(rotation_center=(0.0, 0.0))).command_batch(obs)
 
 
 def test_risk_responsibility_needs_broadcast_risk():

@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from conftest import random_world
-from deadlock_cbf import METHODS, Controller, Params, preset
+from deadlock_cbf import METHODS, Controller, preset
 from deadlock_cbf.sensing import observe
 from deadlock_cbf.solvers import OPTIMAL, solve_batch
 
@@ -70,7 +70,7 @@ def test_input_bounds_are_rows():
 
 def test_fallback_on_degenerate_collinearity():
     """Remark 3: a present auxiliary row with D = 0 gives u = 0, ω = ω_c, counted as a fallback."""
-    p = Params(theta0=0.0)
+    p = preset("paper").replace(theta0=0.0)
     x = np.array([[-2.05, 0.0], [2.05, 0.0]])
     obs = observe(x, -x, np.full(2, 2.0), np.broadcast_to(np.eye(2), (2, 2, 2)).copy(), np.zeros((2, 2)))
     cmd = Controller("deadlock-resolution", p).command_batch(obs)

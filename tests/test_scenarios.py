@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -47,10 +49,21 @@ def test_unicycle_mapping_tracks_single_integrator():
     ahead = traj.pose[:, :, :2] + sc.projection_distance * np.stack(
         [np.cos(traj.pose[:, :, 2]), np.sin(traj.pose[:, :, 2])], axis=-1)
     np.testing.assert_allclose(ahead, traj.x, atol=1e-12)
-    # the near-identity diffeomorphism maps back: ẋ ≈ u to first order in dt
-    vel = np.diff(traj.x, axis=0) / sc.dt
-    assert np.max(np.abs(vel - traj.u)) < 0.05 * (1 + np.abs(traj.u).max())
-    np.testing.assert_allclose(unicycle_commands(traj.pose[0], traj.u[0], sc.projection_distance), traj.vw[0])
+    # the exact discrete-time diffeomorphism moves the controlled point by exactly dt·u
+    np.testing.assert_allclose(np.diff(traj.x, axis=0), sc.dt * traj.u, atol=1e-10)
+    np.testing.assert_allclose(unicycle_commands(traj.pose[0], traj.u[0], sc.projection_distance, sc.dt),
+                               traj.vw[0])
+
+
+def test_paper_unicycle_mapping_is_eq21_to_first_order():
+    sc = dataclasses.replace(builtin("obstacle-swap"), unicycle_mapping="paper")
+    traj = simulate(sc, Controller("clf-cbf", preset("paper")), steps=40)
+    c, s = np.cos(traj.pose[0, :, 2]), np.sin(traj.pose[0, :, 2])
+    u = traj.u[0]
+    np.testing.assert_allclose(traj.vw[0, :, 0], c * u[:, 0] + s * u[:, 1])
+    np.testing.assert_allclose(traj.vw[0, :, 1], (-s * u[:, 0] + c * u[:, 1]) / sc.projection_distance)
+    exact = unicycle_commands(traj.pose[0], u, sc.projection_distance, 1e-7)
+    np.testing.assert_allclose(exact, traj.vw[0], rtol=1e-5, atol=1e-6)
 
 
 def test_3d_rotations_stay_orthogonal():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deadlock_cbf import Controller, Observation, Params
+from deadlock_cbf import Controller, Observation, Params, preset
 from deadlock_cbf.rotation import rot2
 from deadlock_cbf.sensing import observe
 
@@ -23,7 +23,7 @@ def _world(case):
 @pytest.mark.parametrize("solver", ["daqp", "quadprog", "clarabel"])
 def test_vectors_batched(vectors, solver):
     for idx, case in enumerate(vectors["cases"]):
-        ctl = Controller(case["method"], Params.from_mapping(case["params"]), solver=solver)
+        ctl = Controller(case["method"], Params.from_mapping(case["params"], base=preset("paper")), solver=solver)
         x, g, r, th, u = _world(case)
         obs = observe(x, g, r, rot2(th), u)
         obs = observe(x, g, r, rot2(th), u, risk=ctl.risk(obs))
@@ -34,7 +34,7 @@ def test_vectors_batched(vectors, solver):
 def test_vectors_single_agent_interface(vectors):
     """The per-agent (deployment) path gives the same commands from one robot's observation."""
     for idx, case in enumerate(vectors["cases"]):
-        ctl = Controller(case["method"], Params.from_mapping(case["params"]))
+        ctl = Controller(case["method"], Params.from_mapping(case["params"], base=preset("paper")))
         x, g, r, th, u = _world(case)
         risk = ctl.risk(observe(x, g, r, rot2(th), u))
         i = case["agent"]

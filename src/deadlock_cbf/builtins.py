@@ -73,7 +73,7 @@ def _single_obstacle(n: int) -> Scenario:
 
 
 def _doorway(n: int) -> Scenario:
-    ys = np.linspace(-5.0, 5.0, n) if n > 1 else np.zeros(1)
+    ys = 5.0 * (np.arange(n) - (n - 1) / 2)
     starts = np.stack([np.full(n, -14.0), ys], axis=1)
     goals = np.stack([np.full(n, 14.0), -ys], axis=1)
     return Scenario(
@@ -85,7 +85,7 @@ def _doorway(n: int) -> Scenario:
 
 def _crossing(n: int) -> Scenario:
     m = max(1, n // 2)
-    lane = np.linspace(-5.0, 5.0, m) if m > 1 else np.zeros(1)
+    lane = 5.0 * (np.arange(m) - (m - 1) / 2)
     a = np.stack([np.full(m, -15.0), lane], axis=1)
     b = np.stack([lane, np.full(m, -15.0)], axis=1)
     starts = np.concatenate([a, b])

@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--seed", type=int, default=None,
                     help="seeded trial: random rotation + small start jitter (default: exact scenario)")
     rp.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
-    rp.add_argument("--solver", default="daqp", help="QP backend: daqp (default), quadprog, clarabel")
+    rp.add_argument("--solver", default="numba", help="QP backend: numba (default, batched), daqp, quadprog, clarabel")
     rp.add_argument("--out", required=True, help="output folder (created; must be empty unless --overwrite)")
     rp.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
     rp.add_argument("--plot", action="store_true", help="write PNG plots")

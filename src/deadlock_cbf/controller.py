@@ -31,14 +31,12 @@ from .certificates import (
     ExtendedCLF,
     PairwiseCollinearity,
     RotatedQuadraticCLF,
-    auxiliary_barrier,
-    cbf_risk,
-    indicator,
 )
 from .errors import InvalidInputError, InvalidParameterError
+from .formulations import FORMULATIONS, Extras, Formulation
 from .observation import Observation, ObservationBatch
 from .params import Params
-from .qp import QPBatch, RowLayout, build_qp
+from .qp import QPBatch, RowLayout
 from .solvers import OPTIMAL, QPSolution, get_backend, solve_batch
 
 __all__ = ["METHODS", "Controller", "CommandBatch", "Command"]
@@ -47,8 +45,6 @@ Array = NDArray[np.float64]
 
 METHODS: tuple[str, ...] = ("clf-cbf", "deadlock-resolution", "adaptive")
 
-#: Remark 3: an active auxiliary row with D ≤ _D_TOL · ½‖∇V_q‖²‖∇h‖² (sin² of the angle) triggers the fallback.
-_D_TOL = 1e-10
 #: Risks are clamped to at least this before forming W_i = R_j / (R_i + R_j) (reference.md pitfall 6).
 _RISK_FLOOR = 1e-9
 
@@ -90,6 +86,7 @@ class CommandBatch:
     active: NDArray[np.bool_]  #: (N, m) rows that held with equality
     row_mask: NDArray[np.bool_]  #: (N, m) rows present in each QP
     layout: RowLayout
+    axis: Array | None = None  #: (N, k) rotation axis of each agent's scalar rate (roundabout, 3D)
 
     def __getitem__(self, i: int) -> Command:
         lay = self.layout
@@ -119,7 +116,7 @@ class Controller:
         method: str = "adaptive",
         params: Params | None = None,
         *,
-        solver: str = "daqp",
+        solver: str = "numba",
         clf: ExtendedCLF | None = None,
         barrier: Barrier | None = None,
         measure: DeadlockMeasure | None = None,
@@ -135,15 +132,13 @@ class Controller:
         self.clf: ExtendedCLF = clf if clf is not None else RotatedQuadraticCLF()
         self.barrier: Barrier = barrier if barrier is not None else DistanceBarrier()
         self.measure: DeadlockMeasure = measure if measure is not None else PairwiseCollinearity()
+        self.formulation: Formulation = FORMULATIONS[self.params.formulation]()
 
-    # ------------------------------------------------------------------ risk (Eq. 17-18)
+    # ------------------------------------------------------------------ risk and commands
     def risk(self, obs: ObservationBatch) -> Array:
-        """The risk R_i (N,) of each agent, as it would broadcast it (Eq. 17)."""
-        terms = self.barrier.evaluate(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
-        r, _ = cbf_risk(terms, obs.u_last, _others_u(obs), obs.mask, self.params.alpha, self.params.phi)
-        return r
+        """The risk R_i (N,) of each agent, as it would broadcast it (Eq. 17 for the paper formulation)."""
+        return self.formulation.risk(self, obs)
 
-    # ------------------------------------------------------------------ commands
     def command(self, obs: Observation) -> Command:
         """The command of one agent from its own :class:`Observation` (the deployment path)."""
         return self.command_batch(ObservationBatch.from_observations([obs]))[0]
@@ -156,51 +151,41 @@ class Controller:
         sol = solve_batch(qp, self.solver)
         return self._commands(qp, sol, extras)
 
-    def build(self, obs: ObservationBatch) -> tuple[QPBatch, dict[str, Array]]:
-        """Assemble the N QPs of ``obs``; also returns ζ, R and the fallback pre-check (used by tests)."""
-        p = self.params
-        n, d = obs.x.shape
-        center = self._center(d)
-        bar = self.barrier.evaluate(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
-        risk, count = cbf_risk(bar, obs.u_last, _others_u(obs), obs.mask, p.alpha, p.phi)
-        if self.method == "adaptive":
-            zeta = indicator(risk, count, p.steepness, p.c)
-        else:
-            zeta = np.full(n, 1.0 if self.method == "deadlock-resolution" else 0.0)
-        weight = self._weights(obs, risk)
-        clf = self.clf.evaluate(obs.x, obs.goal, obs.Q, np.broadcast_to(center, obs.x.shape))
-        aux = None
-        aux_mask = np.zeros_like(obs.mask)
-        degenerate = np.zeros(n, dtype=bool)
-        if self.method != "clf-cbf":
-            dead = self.measure.evaluate(clf, bar)
-            aux = auxiliary_barrier(dead, bar, p.epsilon, p.psi_width)
-            aux_mask = obs.mask & (zeta >= p.zeta_min)[:, None] & (aux.psi > p.psi_min)
-            degenerate = np.asarray((aux_mask & (dead.D <= _D_TOL * dead.scale)).any(axis=1))
-        else:
-            clf = clf._replace(dVq_domega=np.zeros_like(clf.dVq_domega))
-        qp = build_qp(p, clf, bar, aux, zeta, weight, obs.mask, aux_mask)
-        return qp, {"zeta": zeta, "risk": risk, "degenerate": degenerate}
+    def build(self, obs: ObservationBatch) -> tuple[QPBatch, Extras]:
+        """Assemble the N QPs of ``obs`` with the formulation of ``params.formulation``."""
+        return self.formulation.build(self, obs)
 
-    def _commands(self, qp: QPBatch, sol: QPSolution, extras: dict[str, Array]) -> CommandBatch:
+    def next_rotation(self, Q: Array, cmd: CommandBatch, dt: float) -> Array:
+        """Each agent's rotation state after applying ``cmd`` for ``dt`` [s]."""
+        return self.formulation.next_rotation(self, Q, cmd.omega, cmd.axis, dt)
+
+    def broadcast_velocity(self, previous: Array, u: Array, dt: float) -> Array:
+        """The velocity each agent broadcasts after applying ``u`` (the paper: ``u`` itself)."""
+        return self.formulation.broadcast_velocity(self, previous, u, dt)
+
+    def _commands(self, qp: QPBatch, sol: QPSolution, extras: Extras) -> CommandBatch:
         lay = qp.layout
         d, k = lay.dim, lay.n_rot
-        fallback = (sol.status != OPTIMAL) | extras["degenerate"]
+        fallback = (sol.status != OPTIMAL) | extras.degenerate
         u = np.where(fallback[:, None], 0.0, sol.z[:, :d])
         omega = np.where(fallback[:, None], 0.0, sol.z[:, d:d + k])
         if self.method != "clf-cbf":
             omega[fallback, -1 if d == 2 else 2] = self.params.omega_c  # 3D: about the z axis
         else:
             omega[:] = 0.0
+        if extras.axis is not None:  # a scalar rate about each agent's axis, as an ω vector
+            rate = np.where(fallback, self.params.omega_c if self.method != "clf-cbf" else 0.0, omega[:, 0])
+            omega = rate[:, None] * extras.axis
         delta = np.where(fallback, np.nan, sol.z[:, -1])
         active = sol.active & ~fallback[:, None]
         return CommandBatch(
-            u=u, omega=omega, delta=delta, zeta=extras["zeta"], risk=extras["risk"], fallback=fallback,
-            status=sol.status, active=active, row_mask=qp.mask, layout=lay,
+            u=u, omega=omega, delta=delta, zeta=extras.zeta, risk=extras.risk, fallback=fallback,
+            status=sol.status, active=active, row_mask=qp.mask, layout=lay, axis=extras.axis,
         )
 
-    # ------------------------------------------------------------------ helpers
-    def _center(self, d: int) -> Array:
+    # ------------------------------------------------------------------ helpers for the formulations
+    def rotation_center(self, d: int) -> Array:
+        """The rotation centre c of V_q (d,): ``params.rotation_center`` or the origin."""
         c = self.params.rotation_center
         if c is None:
             return np.zeros(d)
@@ -211,7 +196,12 @@ class Controller:
             )
         return np.asarray(c, dtype=float)
 
-    def _weights(self, obs: ObservationBatch, risk: Array) -> Array:
+    @staticmethod
+    def others_u(obs: ObservationBatch) -> Array:
+        """Broadcast velocities of the sensed others, zero for static obstacles (N, K, d)."""
+        return np.where(obs.other_static[..., None], 0.0, obs.other_u)
+
+    def weights(self, obs: ObservationBatch, risk: Array) -> Array:
         """Responsibility W_i for each sensed other (N, K): 1 for obstacles (Lemma 2, W_i + W_j = 1)."""
         if self.params.responsibility == "equal":
             w = np.full(obs.mask.shape, 0.5)
@@ -227,9 +217,3 @@ class Controller:
             rj = np.maximum(np.nan_to_num(obs.other_risk, nan=1.0), _RISK_FLOOR)
             w = rj / (ri + rj)
         return np.where(obs.other_static, 1.0, w)
-
-
-def _others_u(obs: ObservationBatch) -> Array:
-    """Last velocities of the sensed others, zero for static obstacles (N, K, d)."""
-    return np.where(obs.other_static[..., None], 0.0, obs.other_u)
-

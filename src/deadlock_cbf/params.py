@@ -6,7 +6,8 @@ seconds. ``h`` (the pairwise CBF) therefore has units of length², ``D`` (the co
 Two presets exist:
 
 * ``paper`` — the authors' values (reference.md §2) under the exact semantics of the paper (Eq. 7, 17, 18, 20).
-* ``default`` — the library's defaults (currently the paper's values; see the README for what was measured).
+* ``default`` — the library's defaults: the deadlock-free ``roundabout`` formulation (docs/formulation.md), whose
+  parameters are scale-free (the same values for metres and for the authors' ×10 units, for any N and radius).
 
 Example:
     >>> from deadlock_cbf.params import Params, preset
@@ -47,9 +48,20 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "responsibility": ("W", "-", '"equal": W_i = ½; "risk": W_i = R_j / (R_i + R_j) (Lemma 2)'),
     "sensing_radius": ("r_s", "length", "agents/obstacles whose nearest point is farther are not sensed; None = all"),
     "u_max": ("u_max", "length/s", "input bound ‖u‖∞ ≤ u_max as QP rows; None = unbounded"),
+    "formulation": ("-", "-", '"paper" (Eq. 7/20 exactly) or "roundabout" (the deadlock-free default)'),
+    "theta_max": ("θ_max", "rad", "roundabout: bound of the rotation angle, 0 ≤ θ ≤ θ_max"),
+    "omega_max": ("ω_max", "rad/s", "roundabout: bound of the rotation rate |ω|"),
+    "k_theta": ("k_θ", "1/s", "roundabout: restoring gain, ω_nom = k_θ(ζ θ_max − θ)"),
+    "kappa_theta": ("κ_θ", "1/s", "roundabout: rate of the CBF keeping θ in [0, θ_max] (κ_θ dt ≤ 1)"),
+    "risk_tau": ("τ", "s", "roundabout: time constant of the broadcast-velocity low-pass in the risk"),
+    "goal_gate": ("κ_g", "-", "roundabout: ζ is gated by 1 − exp(−‖x − g‖²/(κ_g r)²)"),
+    "escape_angle": ("θ_esc", "rad", "roundabout: a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
+    "stall_speed": ("ν", "-", "roundabout: stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
 }
 
-_POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness")
+_POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
+             "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed")
+_FORMULATIONS = ("paper", "roundabout")
 _NONNEGATIVE = ("epsilon", "phi")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
 _RESPONSIBILITIES = ("equal", "risk")
@@ -66,32 +78,40 @@ class Params:
     gamma: float = 1.0
     alpha: float = 1.0
     beta: float = 1.0
-    p: float = 1.0
-    q: float = 10.0
+    p: float = 4.0
+    q: float = 2.5
     epsilon: float = 0.1
     psi_width: float = 1.0
     psi_min: float = 1e-12
-    phi: float = 2000.0
-    c: float = 1960.0
-    steepness: float = 10.0
+    phi: float = 0.0
+    c: float = -1.0
+    steepness: float = 4.0
     zeta_min: float = 1e-3
     omega_c: float = 0.1
-    theta0: float = math.pi / 2
+    theta0: float = 0.0
     rotation_center: tuple[float, ...] | None = None
     responsibility: str = "equal"
     sensing_radius: float | None = None
     u_max: float | None = None
+    formulation: str = "roundabout"
+    theta_max: float = math.pi / 2
+    omega_max: float = 2.0
+    k_theta: float = 4.0
+    kappa_theta: float = 10.0
+    risk_tau: float = 0.5
+    goal_gate: float = 2.0
+    escape_angle: float = 0.9 * math.pi
+    stall_speed: float = 0.1
 
     def __post_init__(self) -> None:
         for f in fields(self):
             if f.name.startswith("_"):
                 continue
             value = getattr(self, f.name)
-            if f.name == "responsibility":
-                if value not in _RESPONSIBILITIES:
-                    raise InvalidParameterError(
-                        f"responsibility must be one of {_RESPONSIBILITIES}. Got: {value!r}"
-                    )
+            if f.name in ("responsibility", "formulation"):
+                choices = _RESPONSIBILITIES if f.name == "responsibility" else _FORMULATIONS
+                if value not in choices:
+                    raise InvalidParameterError(f"{f.name} must be one of {choices}. Got: {value!r}")
                 continue
             if f.name == "rotation_center":
                 if value is not None:
@@ -109,6 +129,12 @@ class Params:
                     raise InvalidParameterError(f"{f.name} must be >= 0. Got: {f.name}={value!r}")
             elif f.name in _UNIT_INTERVAL and not 0 <= value < 1:
                 raise InvalidParameterError(f"{f.name} must be in [0, 1). Got: {f.name}={value!r}")
+
+        if not self.theta_max <= self.escape_angle <= math.pi:
+            raise InvalidParameterError(
+                f"escape_angle must lie in [theta_max, pi]. Got: escape_angle={self.escape_angle!r}, "
+                f"theta_max={self.theta_max!r}"
+            )
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -173,7 +199,7 @@ def _as_center(value: Any) -> tuple[float, ...]:
 _PAPER = Params(
     gamma=1.0, alpha=1.0, beta=1.0, p=1.0, q=10.0, epsilon=0.1, psi_width=1.0, psi_min=1e-12,
     phi=2000.0, c=1960.0, steepness=10.0, zeta_min=1e-3, omega_c=0.1, theta0=math.pi / 2,
-    rotation_center=None, responsibility="equal", sensing_radius=None, u_max=None,
+    rotation_center=None, responsibility="equal", sensing_radius=None, u_max=None, formulation="paper",
 )
 
 PRESETS: dict[str, Params] = {"paper": _PAPER, "default": Params()}

@@ -13,8 +13,8 @@ adaptive switch is made by dropping the row when ζ < ζ_min (reference.md pitfa
 ψ(h_ij) ≤ ψ_min: ψ scales out of the row, so only a cutoff switches it off.  In ``clf-cbf`` the ω column is zero
 and no auxiliary rows exist, which gives ω = 0 and exactly the QP of Eq. 7.
 
-Rows are laid out as [CLF | CBF × K | aux × K | bounds × 2d]; absent rows are masked, never deleted, so that all
-agents' QPs share one shape.
+Rows are laid out as [CLF | CBF × K | aux × K | bounds × 2d | formulation extras]; absent rows are masked,
+never deleted, so that all agents' QPs share one shape.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ class RowLayout:
     dim: int  #: d
     n_rot: int  #: k
     bounded: bool  #: whether the 2d input-bound rows exist
+    n_extra: int = 0  #: rows a formulation adds at the end (e.g. bounds on its rotation state)
 
     @property
     def n_vars(self) -> int:
@@ -62,8 +63,12 @@ class RowLayout:
         return slice(start, start + (2 * self.dim if self.bounded else 0))
 
     @property
+    def extra(self) -> slice:
+        return slice(self.bounds.stop, self.bounds.stop + self.n_extra)
+
+    @property
     def n_rows(self) -> int:
-        return self.bounds.stop
+        return self.extra.stop
 
 
 @dataclass
@@ -88,6 +93,8 @@ def build_qp(
     others_mask: NDArray[np.bool_],
     aux_mask: NDArray[np.bool_] | None,
     omega_nominal: Array | None = None,
+    q_scale: Array | None = None,
+    extra: tuple[Array, Array, NDArray[np.bool_]] | None = None,
 ) -> QPBatch:
     """Assemble the QPs of N agents.
 
@@ -101,11 +108,14 @@ def build_qp(
         others_mask: (N, K) sensed others.
         aux_mask: (N, K) auxiliary rows present (ignored when ``aux`` is None).
         omega_nominal: optional (N, k) nominal rotation rate; the cost becomes q‖ω − ω_nom‖².
+        q_scale: optional (N,) factor on q per agent (a formulation's scale rule).
+        extra: optional rows (A (N, e, n), b (N, e), mask (N, e)) appended after the input bounds.
     """
     n, d = clf.grad_V.shape
     k_rot = clf.dVq_domega.shape[1]
     k = others_mask.shape[1]
-    layout = RowLayout(n_others=k, dim=d, n_rot=k_rot, bounded=params.u_max is not None)
+    layout = RowLayout(n_others=k, dim=d, n_rot=k_rot, bounded=params.u_max is not None,
+                       n_extra=0 if extra is None else extra[1].shape[1])
     nv, m = layout.n_vars, layout.n_rows
     A = np.zeros((n, m, nv))
     b = np.zeros((n, m))
@@ -133,12 +143,15 @@ def build_qp(
         A[:, layout.bounds, :d] = np.concatenate([eye, -eye])
         b[:, layout.bounds] = params.u_max
         mask[:, layout.bounds] = True
+    if extra is not None:
+        A[:, layout.extra], b[:, layout.extra], mask[:, layout.extra] = extra
 
+    q = params.q * (np.ones(n) if q_scale is None else q_scale)[:, None]
     H = np.empty((n, nv))
     H[:, :d] = 2.0
-    H[:, d:d + k_rot] = 2.0 * params.q
+    H[:, d:d + k_rot] = 2.0 * q
     H[:, -1] = 2.0 * params.p
     f = np.zeros((n, nv))
     if omega_nominal is not None:
-        f[:, d:d + k_rot] = -2.0 * params.q * omega_nominal
+        f[:, d:d + k_rot] = -2.0 * q * omega_nominal
     return QPBatch(H=H, f=f, A=A, b=b, mask=mask, layout=layout)

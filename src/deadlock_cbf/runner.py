@@ -71,7 +71,7 @@ def resolve_params(scenario: Scenario, preset_name: str | None, overrides: Mappi
 
 
 def run(
-    scenario: Scenario, method: str, params: Params, steps: int | None = None, solver: str = "daqp"
+    scenario: Scenario, method: str, params: Params, steps: int | None = None, solver: str = "numba"
 ) -> Trajectory:
     """Simulate ``scenario`` with ``method`` and ``params``."""
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):

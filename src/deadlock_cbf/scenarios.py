@@ -8,6 +8,7 @@ A YAML scenario (unknown keys are errors, the bad key named)::
     goal_tolerance: 0.5 # optional; default ¼ of the smallest radius
     dynamics: single_integrator   # or unicycle
     projection_distance: 0.05     # unicycles only: l of the near-identity diffeomorphism [length]
+    unicycle_mapping: exact       # unicycles only: exact discrete-time NID (default) or paper (Eq. 21)
     agents:
       - {start: [-10, 0], goal: [10, 0], radius: 2.0}
       - {start: [10, 0], goal: [-10, 0], radius: 2.0, heading: 3.14159}   # heading: unicycles only [rad]
@@ -43,7 +44,8 @@ __all__ = ["Scenario", "load_scenario", "from_mapping", "DYNAMICS"]
 Array = NDArray[np.float64]
 DYNAMICS = ("single_integrator", "unicycle")
 _TOP_KEYS = {"name", "description", "dt", "steps", "goal_tolerance", "dynamics", "projection_distance",
-             "agents", "obstacles", "params", "preset"}
+             "unicycle_mapping", "agents", "obstacles", "params", "preset"}
+MAPPINGS = ("exact", "paper")
 _AGENT_KEYS = {"start", "goal", "radius", "heading"}
 _OBSTACLE_KEYS = {"center", "radius"}
 
@@ -58,6 +60,7 @@ class Scenario:
         dt: step [s].  steps: number of steps.  goal_tolerance: arrival distance [length].
         dynamics: "single_integrator" or "unicycle" (2D only).
         projection_distance: l of the near-identity diffeomorphism (unicycles) [length].
+        unicycle_mapping: "exact" (discrete-time exact NID, default) or "paper" (Eq. 21 held over dt).
         headings: (N,) initial unicycle headings [rad]; default: facing the goal.
         params: controller parameter overrides.  preset: parameter preset named by the scenario, or None.
     """
@@ -73,6 +76,7 @@ class Scenario:
     goal_tolerance: float | None = None
     dynamics: str = "single_integrator"
     projection_distance: float = 0.05
+    unicycle_mapping: str = "exact"
     headings: Array | None = None
     params: Mapping[str, Any] = field(default_factory=dict)
     preset: str | None = None
@@ -128,6 +132,9 @@ class Scenario:
             raise ScenarioError(f"{self.name}: dynamics must be one of {DYNAMICS}. Got {self.dynamics!r}")
         if self.dynamics == "unicycle" and d != 2:
             raise ScenarioError(f"{self.name}: unicycle dynamics need 2D agents. Got d={d}")
+        if self.unicycle_mapping not in MAPPINGS:
+            raise ScenarioError(
+                f"{self.name}: unicycle_mapping must be one of {MAPPINGS}. Got {self.unicycle_mapping!r}")
         if not self.projection_distance > 0:
             raise ScenarioError(f"{self.name}: projection_distance must be > 0. Got {self.projection_distance}")
         if self.headings is not None and self.headings.shape != (n,):
@@ -203,6 +210,7 @@ class Scenario:
             out["goal_tolerance"] = self.goal_tolerance
         if self.dynamics == "unicycle":
             out["projection_distance"] = self.projection_distance
+            out["unicycle_mapping"] = self.unicycle_mapping
             if self.headings is not None:
                 for a, h in zip(out["agents"], self.headings):
                     a["heading"] = float(h)
@@ -293,6 +301,7 @@ def from_mapping(data: Any, source: str = "scenario") -> Scenario:
         goal_tolerance=None if tol is None else _num(f"{source}: goal_tolerance", tol),
         dynamics=str(data.get("dynamics", "single_integrator")),
         projection_distance=_num(f"{source}: projection_distance", data.get("projection_distance", 0.05)),
+        unicycle_mapping=str(data.get("unicycle_mapping", "exact")),
         headings=np.array(headings) if headings else None, params=dict(params),
         preset=None if data.get("preset") is None else str(data["preset"]),
         description=str(data.get("description", "")),

@@ -5,8 +5,10 @@ neighbours broadcast), then the dynamics are integrated:
 
 * single integrators: x⁺ = x + dt·u (with α·dt ≤ 1 this keeps h ≥ 0 exactly, since h is convex in x_i − x_j);
 * unicycles (Section V-C): the controlled point is x = p + l(cos φ, sin φ); the single-integrator command maps to
-  (v, ω_r) = [[cos φ, sin φ], [−sin φ / l, cos φ / l]] u, integrated exactly along the arc.  The controller
-  radius is the body radius + l, so keeping the controlled points apart keeps the bodies apart.
+  (v, ω_r) by the near-identity diffeomorphism — by default its exact discrete-time form for commands held over
+  dt (:func:`unicycle_commands`), or the paper's Eq. 21 (``unicycle_mapping: paper``) — and the unicycle is
+  integrated exactly along the arc.  The controller radius is the body radius + l, so keeping the controlled
+  points apart keeps the bodies apart.
 * rotations: 2D θ += dt·ω; Q ← Q exp(dt ω̂) (exact for constant ω).
 """
 
@@ -21,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .controller import CommandBatch, Controller
-from .rotation import initial_rotation, integrate_rotation
+from .rotation import initial_rotation
 from .scenarios import Scenario
 from .sensing import observe
 
@@ -36,7 +38,8 @@ class SimState:
 
     Attributes:
         t: time [s].  x: controlled points (N, d).  Q: rotations (N, d, d).  theta: unwrapped 2D angles (N,)
-        (None in 3D).  u_last: last applied velocities (N, d).  pose: unicycle poses (N, 3) = (p_x, p_y, φ) or None.
+        (None in 3D).  u_last: broadcast velocities (N, d) — the last applied ones in the paper formulation,
+        their low-pass in the roundabout.  pose: unicycle poses (N, 3) = (p_x, p_y, φ) or None.
     """
 
     t: float
@@ -79,35 +82,55 @@ def step(scenario: Scenario, state: SimState, controller: Controller) -> tuple[S
         obs = observe(*args, risk=controller.risk(obs))
     cmd = controller.command_batch(obs, validate=False)
     dt = scenario.dt
-    omega = cmd.omega
-    Q = integrate_rotation(state.Q, omega, dt) if controller.method != "clf-cbf" else state.Q
-    theta = None if state.theta is None else state.theta + dt * omega[:, 0]
+    Q = controller.next_rotation(state.Q, cmd, dt)
+    theta = None
+    if state.theta is not None:  # unwrapped angle: θ + the signed change of angle of Q
+        turn = np.arctan2(Q[:, 1, 0], Q[:, 0, 0]) - np.arctan2(state.Q[:, 1, 0], state.Q[:, 0, 0])
+        theta = state.theta + (turn + np.pi) % (2 * np.pi) - np.pi
     pose = None
     if scenario.dynamics == "unicycle":
-        assert state.pose is not None  # set by initial_state for unicycles
-        pose = _unicycle_step(state.pose, cmd.u, scenario.projection_distance, dt)
+        if state.pose is None:
+            raise ValueError("a unicycle state needs its poses (use initial_state)")
+        vw = unicycle_commands(state.pose, cmd.u, scenario.projection_distance,
+                               dt if scenario.unicycle_mapping == "exact" else None)
+        pose = _unicycle_step(state.pose, vw, dt)
         l_ = scenario.projection_distance
         x = pose[:, :2] + l_ * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
     else:
         x = state.x + dt * cmd.u
-    return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=cmd.u, pose=pose), cmd
+    u_broadcast = controller.broadcast_velocity(state.u_last, cmd.u, dt)
+    return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=u_broadcast, pose=pose), cmd
 
 
-def unicycle_commands(pose: Array, u: Array, l_: float) -> Array:
-    """(v, ω_r) (N, 2) of the near-identity diffeomorphism for single-integrator commands u (N, 2)."""
+def unicycle_commands(pose: Array, u: Array, l_: float, dt: float | None = None) -> Array:
+    """(v, ω_r) (N, 2) for single-integrator commands u (N, 2) of the controlled point l ahead of the body.
+
+    With ``dt=None``: the paper's near-identity diffeomorphism (Eq. 21), exact in continuous time,
+    (v, ω_r) = [[cos φ, sin φ], [−sin φ / l, cos φ / l]] u.
+    With a step ``dt`` [s]: its exact discrete-time counterpart for commands held over dt — with w = R(φ)ᵀu,
+    θ = 2 atan2(w₂, 2l/dt + w₁), ω_r = θ/dt, v = (θ/2)/sin(θ/2) · (cos(θ/2) w₁ + sin(θ/2) w₂) — under which the
+    controlled point moves exactly by dt·u, so the single-integrator CBF guarantees carry over unchanged.
+    Both agree to first order in dt.
+    """
     c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-    return np.stack([c * u[:, 0] + s * u[:, 1], (-s * u[:, 0] + c * u[:, 1]) / l_], axis=1)
+    w1, w2 = c * u[:, 0] + s * u[:, 1], -s * u[:, 0] + c * u[:, 1]
+    if dt is None:
+        return np.stack([w1, w2 / l_], axis=1)
+    theta = 2.0 * np.arctan2(w2, 2.0 * l_ / dt + w1)
+    half = 0.5 * theta
+    sinc = np.where(np.abs(half) < 1e-12, 1.0, half / np.where(np.abs(half) < 1e-12, 1.0, np.sin(half)))
+    return np.stack([sinc * (np.cos(half) * w1 + np.sin(half) * w2), theta / dt], axis=1)
 
 
-def _unicycle_step(pose: Array, u: Array, l_: float, dt: float) -> Array:
-    vw = unicycle_commands(pose, u, l_)
+def _unicycle_step(pose: Array, vw: Array, dt: float) -> Array:
+    """Exact integration of the unicycle for (v, ω_r) held over dt."""
     v, w = vw[:, 0], vw[:, 1]
-    phi = pose[:, 2]
-    phi1 = phi + w * dt
-    small = np.abs(w) < 1e-9
-    ws = np.where(small, 1.0, w)
-    dx = np.where(small, v * dt * np.cos(phi), v / ws * (np.sin(phi1) - np.sin(phi)))
-    dy = np.where(small, v * dt * np.sin(phi), v / ws * (np.cos(phi) - np.cos(phi1)))
+    half = 0.5 * w * dt
+    sinc = np.sinc(half / np.pi)  # sin(half)/half, stable at 0
+    mid = pose[:, 2] + half
+    phi1 = pose[:, 2] + w * dt
+    dx = v * dt * sinc * np.cos(mid)
+    dy = v * dt * sinc * np.sin(mid)
     return np.stack([pose[:, 0] + dx, pose[:, 1] + dy, phi1], axis=1)
 
 
@@ -121,6 +144,7 @@ class Trajectory:
     t: Array  #: (K+1,)
     x: Array  #: (K+1, N, d)
     u: Array  #: (K, N, d)
+    u_broadcast: Array  #: (K, N, d) velocities broadcast before each step (what the risks used)
     Q: Array  #: (K+1, N, d, d)
     theta: Array | None  #: (K+1, N) in 2D
     omega: Array  #: (K, N, k)
@@ -140,7 +164,8 @@ class Trajectory:
         """Everything as named arrays, as written to ``trajectory.npz``."""
         sc = self.scenario
         out: dict[str, NDArray[Any]] = {
-            "t": self.t, "x": self.x, "u": self.u, "Q": self.Q, "omega": self.omega, "delta": self.delta,
+            "t": self.t, "x": self.x, "u": self.u, "u_broadcast": self.u_broadcast, "Q": self.Q,
+            "omega": self.omega, "delta": self.delta,
             "zeta": self.zeta, "risk": self.risk, "fallback": self.fallback, "goals": sc.goals,
             "radii": sc.control_radii, "body_radii": sc.radii, "obstacles_x": sc.obstacles_x,
             "obstacles_r": sc.obstacles_r,
@@ -165,7 +190,7 @@ def simulate(
     n, d = scenario.n_agents, scenario.dim
     kr = d * (d - 1) // 2
     xs, Qs = np.empty((k + 1, n, d)), np.empty((k + 1, n, d, d))
-    us, om = np.empty((k, n, d)), np.empty((k, n, kr))
+    us, ub, om = np.empty((k, n, d)), np.empty((k, n, d)), np.empty((k, n, kr))
     delta, zeta, risk = np.empty((k, n)), np.empty((k, n)), np.empty((k, n))
     fb = np.zeros((k, n), dtype=bool)
     th = np.empty((k + 1, n)) if d == 2 else None
@@ -179,6 +204,7 @@ def simulate(
     start = time.perf_counter()
     for i in range(k):
         prev = state
+        ub[i] = state.u_last
         state, cmd = step(scenario, state, controller)
         xs[i + 1], Qs[i + 1], us[i], om[i] = state.x, state.Q, cmd.u, cmd.omega
         delta[i], zeta[i], risk[i], fb[i] = cmd.delta, cmd.zeta, cmd.risk, cmd.fallback
@@ -186,12 +212,13 @@ def simulate(
             th[i + 1] = state.theta
         if pose is not None and vw is not None and state.pose is not None and prev.pose is not None:
             pose[i + 1] = state.pose
-            vw[i] = unicycle_commands(prev.pose, cmd.u, scenario.projection_distance)
+            vw[i] = unicycle_commands(prev.pose, cmd.u, scenario.projection_distance,
+                                      scenario.dt if scenario.unicycle_mapping == "exact" else None)
         if progress is not None:
             progress(1)
     wall = time.perf_counter() - start
     return Trajectory(
         scenario=scenario, method=controller.method, params=controller.params.to_dict(),
-        t=scenario.dt * np.arange(k + 1, dtype=float), x=xs, u=us, Q=Qs, theta=th, omega=om, delta=delta, zeta=zeta,
-        risk=risk, fallback=fb, pose=pose, vw=vw, wall_time_s=wall,
+        t=scenario.dt * np.arange(k + 1, dtype=float), x=xs, u=us, u_broadcast=ub, Q=Qs, theta=th, omega=om,
+        delta=delta, zeta=zeta, risk=risk, fallback=fb, pose=pose, vw=vw, wall_time_s=wall,
     )

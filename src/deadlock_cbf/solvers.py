@@ -1,8 +1,9 @@
 """QP solver backends chosen by name, solving a :class:`~deadlock_cbf.qp.QPBatch` agent by agent.
 
-Backends: ``daqp`` (default: a dual active-set solver, exact to round-off), ``quadprog`` (Goldfarb–Idnani) and
-``clarabel`` (interior point), the last two from the ``test`` extra.  Before solving, every present row is scaled to
-unit norm (the solution is unchanged, the conditioning improves); a zero row is dropped if it holds (b ≥ 0) and
+Backends: ``numba`` (default: the batched compiled least-distance kernel of :mod:`deadlock_cbf.batched`, all
+agents in one call), ``daqp`` (a dual active-set solver, exact to round-off, one call per agent), ``quadprog``
+(Goldfarb–Idnani) and ``clarabel`` (interior point), the last two from the ``test`` extra.  Before solving,
+every present row is scaled to unit norm (the solution is unchanged, the conditioning improves); a zero row is dropped if it holds (b ≥ 0) and
 makes the QP infeasible otherwise.
 """
 
@@ -81,7 +82,15 @@ def _clarabel(H: Array, f: Array, A: Array, b: Array) -> tuple[Array, Array, int
     return np.full(H.shape, np.nan), np.zeros(A.shape[0]), status
 
 
+def _numba_unbatched(H: Array, f: Array, A: Array, b: Array) -> tuple[Array, Array, int]:
+    from .batched import solve_qp_batch
+
+    z, lam, st = solve_qp_batch(H[None], f[None], A[None], b[None], np.ones((1, A.shape[0]), dtype=bool))
+    return z[0], lam[0], int(st[0])
+
+
 SOLVERS: dict[str, tuple[str, Backend]] = {
+    "numba": ("numba", _numba_unbatched),
     "daqp": ("daqp", _daqp),
     "quadprog": ("quadprog", _quadprog),
     "clarabel": ("clarabel", _clarabel),
@@ -109,8 +118,22 @@ def get_backend(name: str) -> Backend:
     return fn
 
 
-def solve_batch(qp: QPBatch, solver: str = "daqp") -> QPSolution:
-    """Solve every agent's QP of ``qp`` with the backend ``solver``."""
+def _solve_numba(qp: QPBatch) -> QPSolution:
+    from .batched import solve_qp_batch
+
+    z, lam, status = solve_qp_batch(qp.H, qp.f, qp.A, qp.b, qp.mask)
+    norms = np.linalg.norm(qp.A, axis=2)
+    resid = (qp.b - np.einsum("nmv,nv->nm", qp.A, np.nan_to_num(z))) / np.where(norms > 0, norms, 1.0)
+    bs = np.abs(qp.b) / np.where(norms > 0, norms, 1.0)
+    active = qp.mask & (norms > 0) & (resid <= _ACTIVE_TOL * (1.0 + bs)) & (status == OPTIMAL)[:, None]
+    return QPSolution(z=z, lam=lam, status=status.astype(int), active=active)
+
+
+def solve_batch(qp: QPBatch, solver: str = "numba") -> QPSolution:
+    """Solve every agent's QP of ``qp`` with the backend ``solver`` (``numba``: all at once, compiled)."""
+    if solver == "numba":
+        get_backend(solver)
+        return _solve_numba(qp)
     backend = get_backend(solver)
     n, m, nv = qp.A.shape
     norms = np.linalg.norm(qp.A, axis=2)
