@@ -20,11 +20,14 @@ Array = NDArray[np.float64]
 IntArray = NDArray[np.int_]
 
 
-def _pad(lists: list[IntArray], n: int) -> IntArray:
-    k = max((len(v) for v in lists), default=0)
-    out = np.full((n, k), -1, dtype=int)
-    for i, v in enumerate(lists):
-        out[i, : len(v)] = v
+def _pad_pairs(i: IntArray, j: IntArray, n: int) -> IntArray:
+    """Rows i of (i, j) pairs as a padded (n, K) index array (−1 padding), j ascending in each row."""
+    order = np.lexsort((j, i))
+    i, j = i[order], j[order]
+    counts = np.bincount(i, minlength=n)
+    out = np.full((n, int(counts.max(initial=0))), -1, dtype=int)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    out[i, np.arange(i.size) - starts[i]] = j
     return out
 
 
@@ -32,7 +35,7 @@ def neighbour_indices(
     x: Array, radius: Array, sensing_radius: float | None, centers: Array | None = None,
     center_radius: Array | None = None,
 ) -> IntArray:
-    """Indices (N, K) of what each of the N agents at ``x`` senses, padded with −1.
+    """Indices (N, K) of what each of the N agents at ``x`` senses, padded with −1 (ascending per row).
 
     Without ``centers`` the candidates are the agents themselves (an agent never senses itself); with
     ``centers`` (M, d) and their radii they are those points (e.g. static obstacles).
@@ -51,22 +54,22 @@ def neighbour_indices(
             idx = np.broadcast_to(np.arange(n - 1), (n, n - 1))
             return idx + (idx >= np.arange(n)[:, None])
         return np.broadcast_to(np.arange(m), (n, m)).copy()
-    if n * m <= 250_000:
-        dist = np.linalg.norm(x[:, None, :] - pts[None, :, :], axis=-1) - prad[None, :]
-        ok = dist <= sensing_radius
+    reach = sensing_radius + float(prad.max())
+    if n * m <= 40_000:
+        dist = np.linalg.norm(x[:, None, :] - pts[None, :, :], axis=-1)
         if self_search:
-            np.fill_diagonal(ok, False)
-        return _pad([np.flatnonzero(row) for row in ok], n)
-    tree = cKDTree(pts)
-    cand = tree.query_ball_point(x, r=sensing_radius + float(prad.max()))
-    lists = []
-    for i, c in enumerate(cand):
-        c = np.asarray(c, dtype=int)
-        if self_search:
-            c = c[c != i]
-        keep = np.linalg.norm(pts[c] - x[i], axis=-1) - prad[c] <= sensing_radius
-        lists.append(np.sort(c[keep]))
-    return _pad(lists, n)
+            np.fill_diagonal(dist, np.inf)
+        i, j = np.nonzero(dist - prad[None, :] <= sensing_radius)
+        return _pad_pairs(i, j, n)
+    if self_search:
+        pairs = cKDTree(x).query_pairs(reach, output_type="ndarray")
+        i = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        j = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    else:
+        rec = cKDTree(x).sparse_distance_matrix(cKDTree(pts), reach, output_type="ndarray")
+        i, j = rec["i"].astype(int), rec["j"].astype(int)
+    keep = np.linalg.norm(x[i] - pts[j], axis=-1) - prad[j] <= sensing_radius
+    return _pad_pairs(i[keep], j[keep], n)
 
 
 def observe(
