@@ -194,6 +194,17 @@ class Scenario:
                 continue
         return base
 
+    def scaled(self, factor: float) -> Scenario:
+        """The same scenario with every length multiplied by ``factor`` (e.g. 0.1: the authors' units -> metres)."""
+        if not factor > 0:
+            raise ScenarioError(f"{self.name}: a scale factor must be > 0. Got {factor!r}")
+        tol = None if self.goal_tolerance is None else self.goal_tolerance * factor
+        return dataclasses.replace(
+            self, starts=self.starts * factor, goals=self.goals * factor, radii=self.radii * factor,
+            obstacles_x=self.obstacles_x * factor, obstacles_r=self.obstacles_r * factor, goal_tolerance=tol,
+            projection_distance=self.projection_distance * factor,
+        )
+
     def to_mapping(self) -> dict[str, Any]:
         """The scenario as a YAML-ready mapping (round-trips through :func:`from_mapping`)."""
         out: dict[str, Any] = {

@@ -134,6 +134,17 @@ def _unicycle_step(pose: Array, vw: Array, dt: float) -> Array:
     return np.stack([pose[:, 0] + dx, pose[:, 1] + dy, phi1], axis=1)
 
 
+def _settled(scenario: Scenario, xs: Array, k: int) -> bool:
+    if k % 20:
+        return False
+    if np.all(np.linalg.norm(xs[k] - scenario.goals, axis=1) <= scenario.tolerance):
+        return True
+    if k < 100:
+        return False
+    moved = np.linalg.norm(xs[k - 100: k + 1] - xs[k], axis=-1).max(axis=0)
+    return bool(np.all(moved <= 1e-3 * scenario.radii))
+
+
 @dataclass
 class Trajectory:
     """A recorded run, time first and agent second (see the README for the npz layout)."""
@@ -183,8 +194,13 @@ def simulate(
     controller: Controller,
     steps: int | None = None,
     progress: Callable[[int], None] | None = None,
+    stop_when_settled: bool = False,
 ) -> Trajectory:
-    """Run ``scenario`` for ``steps`` (default ``scenario.steps``) with ``controller`` and record everything."""
+    """Run ``scenario`` for ``steps`` (default ``scenario.steps``) with ``controller`` and record everything.
+
+    With ``stop_when_settled`` the run ends early once every agent is within the goal tolerance, or once no agent
+    has moved more than 0.1 % of its radius over the last 100 steps (frozen); the record is then shorter.
+    """
     k = scenario.steps if steps is None else steps
     state = initial_state(scenario, controller)
     n, d = scenario.n_agents, scenario.dim
@@ -216,7 +232,15 @@ def simulate(
                                       scenario.dt if scenario.unicycle_mapping == "exact" else None)
         if progress is not None:
             progress(1)
+        if stop_when_settled and _settled(scenario, xs, i + 1):
+            k = i + 1
+            break
     wall = time.perf_counter() - start
+    xs, Qs, us, ub, om = xs[: k + 1], Qs[: k + 1], us[:k], ub[:k], om[:k]
+    delta, zeta, risk, fb = delta[:k], zeta[:k], risk[:k], fb[:k]
+    th = None if th is None else th[: k + 1]
+    pose = None if pose is None else pose[: k + 1]
+    vw = None if vw is None else vw[:k]
     return Trajectory(
         scenario=scenario, method=controller.method, params=controller.params.to_dict(),
         t=scenario.dt * np.arange(k + 1, dtype=float), x=xs, u=us, u_broadcast=ub, Q=Qs, theta=th, omega=om,

@@ -1,0 +1,161 @@
+"""The evidence table of docs/formulation.md: scenario × method × formulation.
+
+    python benchmarks/evidence.py --out docs/evidence [--jobs 2] [--quick]
+
+For every case it runs the symmetric start and seeded trials (``Scenario.perturbed``) up to a step budget, stops a
+run early once every agent is home or nothing moves (``stop_when_settled``), and reports success rate, collisions,
+time to goal (slowest agent, worst trial), path ratio (path length / straight line, mean over agents and trials),
+fallbacks, ζ switches and time with ζ > ½.  It also checks the efficiency target: where plain ``clf-cbf`` brings
+every agent home, how much longer ``adaptive`` takes.  Writes ``evidence.json`` and ``evidence.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from deadlock_cbf import METHODS, Controller, preset
+from deadlock_cbf.builtins import builtin
+from deadlock_cbf.metrics import compute_metrics
+from deadlock_cbf.simulator import simulate
+
+# (label, builtin, N, scale, dynamics override, step budget)
+CASES = [(f"circle N={n}", "circle-swap", n, 1.0, None, 1500) for n in range(2, 13)] + [
+    ("circle N=20 (R=20)", "circle-swap", 20, 1.0, None, 2000),
+    ("circle N=50 (R=50)", "circle-swap", 50, 1.0, None, 3000),
+    ("obstacle-swap, unicycles", "obstacle-swap", None, 1.0, None, 1500),
+    ("obstacle-swap, single integrators", "obstacle-swap", None, 1.0, "single_integrator", 1500),
+    ("obstacle-swap, unicycles, metres", "obstacle-swap", None, 0.1, None, 1500),
+    ("single-obstacle", "single-obstacle", None, 1.0, None, 1500),
+    ("head-on", "head-on", None, 1.0, None, 1500),
+    ("doorway N=3", "doorway", 3, 1.0, None, 1500),
+    ("crossing N=6", "crossing", 6, 1.0, None, 1500),
+    ("crossing N=10", "crossing", 10, 1.0, None, 1500),
+    ("random-goals N=8", "random-goals", 8, 1.0, None, 1500),
+    ("far-lanes N=3", "far-lanes", 3, 1.0, None, 600),
+    ("sphere-swap N=6 (3D)", "sphere-swap", 6, 1.0, None, 1500),
+    ("sphere-swap N=12 (3D)", "sphere-swap", 12, 1.0, None, 1500),
+    ("circle N=8, metres (r = 0.2)", "circle-swap", 8, 0.1, None, 1500),
+]
+FORMULATIONS = {"default": "default", "paper": "paper"}
+
+
+def trials(label: str, formulation: str, quick: bool) -> list[int | None]:
+    if quick:
+        return [None, 1]
+    many = 10 if label.startswith("circle N=") and "R=" not in label and "metres" not in label else 5
+    if "N=20" in label:
+        many = 3
+    if "N=50" in label:
+        many = 1
+    if formulation == "paper":
+        many = min(many, 2)
+    return [None, *range(1, many + 1)]
+
+
+def run_one(job: tuple[str, str, str, int | None]) -> dict:
+    label, formulation, method, seed = job
+    _, name, n, scale, dyn, budget = next(c for c in CASES if c[0] == label)
+    sc = builtin(name, n)
+    if dyn is not None:
+        sc = dataclasses.replace(sc, dynamics=dyn)
+    sc = sc.perturbed(seed).scaled(scale) if scale != 1.0 else sc.perturbed(seed)
+    traj = simulate(sc, Controller(method, preset(FORMULATIONS[formulation])), steps=budget, stop_when_settled=True)
+    m = compute_metrics(traj)
+    ttg = m["time_to_goal"]
+    return {"label": label, "formulation": formulation, "method": method, "seed": seed,
+            "reached": m["all_reached"], "collisions": m["collisions"], "min_separation": m["min_separation"],
+            "time": max(ttg) if all(t is not None for t in ttg) else None,
+            "path_ratio": float(np.nanmean(np.array(m["path_ratio"], dtype=float))),
+            "fallbacks": m["fallbacks"], "zeta_switches": m["zeta_switches"],
+            "zeta_high_s": m["time_zeta_high_s"], "steps": m["steps"], "budget": budget}
+
+
+def aggregate(rows: list[dict]) -> dict:
+    out: dict = {}
+    for r in rows:
+        out.setdefault((r["label"], r["formulation"], r["method"]), []).append(r)
+    table = {}
+    for key, rs in out.items():
+        times = [r["time"] for r in rs if r["time"] is not None]
+        table[" | ".join(key)] = {
+            "success": sum(r["reached"] for r in rs), "trials": len(rs),
+            "collisions": sum(r["collisions"] for r in rs),
+            "min_separation": min(r["min_separation"] for r in rs),
+            "time_max_s": max(times) if times else None,
+            "time_median_s": float(np.median(times)) if times else None,
+            "path_ratio": float(np.mean([r["path_ratio"] for r in rs])),
+            "fallbacks": sum(r["fallbacks"] for r in rs),
+            "zeta_switches_mean": float(np.mean([r["zeta_switches"] for r in rs])),
+            "zeta_high_s_mean": float(np.mean([r["zeta_high_s"] for r in rs])),
+            "budget_steps": rs[0]["budget"],
+        }
+    return table
+
+
+def efficiency(rows: list[dict]) -> list[dict]:
+    """Per trial where default clf-cbf brings everyone home: adaptive's and deadlock-resolution's time ratio."""
+    idx = {(r["label"], r["formulation"], r["method"], r["seed"]): r for r in rows}
+    out = []
+    for (label, form, method, seed), r in idx.items():
+        if form != "default" or method != "clf-cbf" or not r["reached"]:
+            continue
+        entry = {"case": label, "seed": seed, "clf_cbf_s": r["time"]}
+        for m in ("adaptive", "deadlock-resolution"):
+            o = idx.get((label, form, m, seed))
+            entry[m] = None if o is None or o["time"] is None else o["time"] / max(r["time"], 1e-9)
+        out.append(entry)
+    return out
+
+
+def markdown(table: dict, eff: list[dict], wall: float) -> str:
+    lines = ["| case | formulation | method | success | collisions | min sep. | time to goal (max / median, s) | "
+             "path ratio | fallbacks | ζ switches | time ζ>½ (s) |", "|---" * 11 + "|"]
+    for key, v in table.items():
+        label, form, method = key.split(" | ")
+        t = "—" if v["time_max_s"] is None else f"{v['time_max_s']:.1f} / {v['time_median_s']:.1f}"
+        lines.append(f"| {label} | {form} | {method} | {v['success']}/{v['trials']} | {v['collisions']} | "
+                     f"{v['min_separation']:.3g} | {t} | {v['path_ratio']:.2f} | {v['fallbacks']} | "
+                     f"{v['zeta_switches_mean']:.1f} | {v['zeta_high_s_mean']:.1f} |")
+    lines += ["", "Efficiency where plain `clf-cbf` (default formulation) brings every agent home — time of the slowest "
+              "agent relative to `clf-cbf`:", "", "| case | seed | clf-cbf (s) | adaptive | deadlock-resolution |",
+              "|---|---|---|---|---|"]
+    for e in eff:
+        f = lambda v: "fails" if v is None else f"{v:.3f}"  # noqa: E731
+        lines.append(f"| {e['case']} | {e['seed']} | {e['clf_cbf_s']:.2f} | {f(e['adaptive'])} | "
+                     f"{f(e['deadlock-resolution'])} |")
+    lines += ["", f"Wall time of the whole evidence run: {wall:.0f} s."]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/evidence")
+    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    jobs = [(c[0], f, m, s) for c in CASES for f in FORMULATIONS for m in METHODS for s in trials(c[0], f, args.quick)]
+    jobs.sort(key=lambda j: -("N=50" in j[0]) - ("N=20" in j[0]))  # the long ones first
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        rows = list(pool.map(run_one, jobs, chunksize=1))
+    wall = time.perf_counter() - t0
+    order = {c[0]: i for i, c in enumerate(CASES)}
+    rows.sort(key=lambda r: (order[r["label"]], r["formulation"] != "default", METHODS.index(r["method"])))
+    table, eff = aggregate(rows), efficiency(rows)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "evidence.json").write_text(json.dumps({"rows": rows, "table": table, "efficiency": eff}, indent=1) + "\n")
+    (out / "evidence.md").write_text(markdown(table, eff, wall))
+    print(markdown(table, eff, wall))
+
+
+if __name__ == "__main__":
+    main()
