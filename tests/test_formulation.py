@@ -1,0 +1,120 @@
+"""The default (roundabout) formulation: deadlock-free in fact, scale-free, and plain CLF when far apart."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from deadlock_cbf import METHODS, Controller, preset
+from deadlock_cbf.builtins import builtin
+from deadlock_cbf.metrics import compute_metrics
+from deadlock_cbf.scenarios import Scenario, ScenarioError
+from deadlock_cbf.simulator import simulate
+
+RESOLVING = ("deadlock-resolution", "adaptive")
+
+
+def _run(sc, method, steps=1500, **kw):
+    traj = simulate(sc, Controller(method, preset("default").replace(**kw)), steps=steps, stop_when_settled=True)
+    return traj, compute_metrics(traj)
+
+
+@pytest.mark.parametrize("method", RESOLVING)
+@pytest.mark.parametrize(
+    "name, n", [("paper-swap", None), ("circle-swap", 2), ("circle-swap", 3), ("circle-swap", 6),
+                ("circle-swap", 8), ("obstacle-swap", None), ("single-obstacle", None), ("head-on", None),
+                ("sphere-swap", 6)],
+)
+def test_exactly_symmetric_cases_are_resolved(name, n, method):
+    _, m = _run(builtin(name, n), method)
+    assert m["all_reached"], m["final_distance"]
+    assert m["collisions"] == 0 and m["fallbacks"] == 0
+
+
+@pytest.mark.parametrize("method", RESOLVING)
+@pytest.mark.parametrize("n, seed", [(4, 1), (5, 2), (7, 3), (10, 4), (12, 5)])
+def test_seeded_circle_swaps_are_resolved(n, seed, method):
+    _, m = _run(builtin("circle-swap", n).perturbed(seed), method)
+    assert m["all_reached"] and m["collisions"] == 0
+
+
+def test_far_apart_agents_move_as_plain_clf():
+    sc = builtin("far-lanes", 3)
+    ta, ma = _run(sc, "adaptive")
+    tc, mc = _run(sc, "clf-cbf")
+    assert np.max(ta.zeta) < 1e-3
+    np.testing.assert_allclose(ta.x, tc.x, atol=1e-6)
+    assert max(ma["path_ratio"]) < 1.001 and ma["time_to_goal"] == mc["time_to_goal"]
+
+
+def test_scale_free_metres_match_authors_units():
+    """Lengths × 0.1 (metres) give the same motion × 0.1 with the same default parameters."""
+    sc = builtin("circle-swap", 5).perturbed(7)
+    big = simulate(sc, Controller("adaptive"), steps=300)
+    small = simulate(sc.scaled(0.1), Controller("adaptive"), steps=300)
+    np.testing.assert_allclose(small.x, 0.1 * big.x, atol=1e-6)
+    np.testing.assert_allclose(small.zeta, big.zeta, atol=1e-4)  # equal up to round-off amplified over 300 steps
+
+
+def test_rotation_state_stays_bounded():
+    traj = simulate(builtin("circle-swap", 8).perturbed(2), Controller("adaptive"), steps=400)
+    p = preset("default")
+    assert traj.theta is not None
+    assert traj.theta.min() >= -1e-9 and traj.theta.max() <= p.escape_angle + 1e-9
+
+
+def _random_scenario(seed: int, n: int, n_obs: int) -> Scenario:
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(0.5, 2.0, n)
+    side = 12.0 * np.sqrt(n) * r.max()
+
+    def spread(k: int, rad: np.ndarray, taken: list[tuple[np.ndarray, float]]) -> np.ndarray:
+        pts = []
+        while len(pts) < k:
+            p_ = rng.uniform(-side / 2, side / 2, 2)
+            ri = rad[len(pts)]
+            if all(np.linalg.norm(p_ - q) > 3.0 * (ri + rq) for q, rq in taken):
+                pts.append(p_)
+                taken.append((p_, ri))
+        return np.array(pts)
+
+    obs_r = rng.uniform(0.5, 3.0, n_obs)
+    obstacles = spread(n_obs, obs_r, []) if n_obs else np.zeros((0, 2))
+    starts = spread(n, r, [(o, ro) for o, ro in zip(obstacles, obs_r)])
+    goals = spread(n, r, [(o, ro) for o, ro in zip(obstacles, obs_r)])
+    return Scenario(name="random", starts=starts, goals=goals, radii=r, obstacles_x=obstacles, obstacles_r=obs_r,
+                    steps=1500)
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(1, 8), n_obs=st.integers(0, 3))
+def test_random_scenarios_safe_and_resolved(seed, n, n_obs):
+    try:
+        sc = _random_scenario(seed, n, n_obs)
+    except ScenarioError:
+        return
+    for method in METHODS:
+        for pname in ("default", "paper"):
+            steps = 1500 if pname == "default" and method in RESOLVING else 300
+            traj = simulate(sc, Controller(method, preset(pname)), steps=steps, stop_when_settled=True)
+            m = compute_metrics(traj)
+            assert m["collisions"] == 0, (method, pname, m["min_separation"])
+            if pname == "default" and method in RESOLVING:
+                assert m["all_reached"], (method, m["final_distance"])
+
+
+def test_unicycle_obstacle_swap_in_metres():
+    sc = builtin("obstacle-swap").scaled(0.1)
+    _, m = _run(sc, "adaptive")
+    assert m["all_reached"] and m["collisions"] == 0
+
+
+def test_obstacle_swap_with_single_integrators():
+    sc = dataclasses.replace(builtin("obstacle-swap"), dynamics="single_integrator")
+    for method in RESOLVING:
+        _, m = _run(sc, method)
+        assert m["all_reached"] and m["collisions"] == 0
