@@ -3,9 +3,8 @@
 Backends: ``numba`` (default: the batched compiled least-distance kernel of :mod:`deadlock_cbf.batched`, all
 agents in one call), ``daqp`` (a dual active-set solver, exact to round-off, one call per agent), ``quadprog``
 (Goldfarb–Idnani) and ``clarabel`` (interior point), the last two from the ``test`` extra.  Before solving,
-every present row is scaled to unit norm (the solution is unchanged, the conditioning improves); a zero row is dropped if it holds
-(b ≥ 0) and
-makes the QP infeasible otherwise.
+every present row is scaled to unit norm (the solution is unchanged, the conditioning improves); a zero row is
+dropped if it holds (b ≥ 0) and makes the QP infeasible otherwise.
 """
 
 from __future__ import annotations
