@@ -125,7 +125,8 @@ def markdown(table: dict, eff: list[dict], wall: float) -> str:
                      f"{v['min_separation']:.3g} | {t} | {v['path_ratio']:.2f} | {v['fallbacks']} | "
                      f"{v['zeta_switches_mean']:.1f} | {v['zeta_high_s_mean']:.1f} |")
     lines += ["", "Efficiency where plain `clf-cbf` (default formulation) brings every agent home — time of the "
-              "slowest agent relative to `clf-cbf`:", "", "| case | seed | clf-cbf (s) | adaptive | deadlock-resolution |",
+              "slowest agent relative to `clf-cbf`:", "",
+              "| case | seed | clf-cbf (s) | adaptive | deadlock-resolution |",
               "|---|---|---|---|---|"]
     for e in eff:
         f = lambda v: "fails" if v is None else f"{v:.3f}"  # noqa: E731
