@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from . import fastpath
 from .certificates import (
     Barrier,
     DeadlockMeasure,
@@ -37,7 +38,7 @@ from .formulations import FORMULATIONS, Extras, Formulation
 from .observation import Observation, ObservationBatch
 from .params import Params
 from .qp import QPBatch, RowLayout
-from .solvers import OPTIMAL, QPSolution, get_backend, solve_batch
+from .solvers import OPTIMAL, QPSolution, get_backend, solution_from, solve_batch
 
 __all__ = ["METHODS", "Controller", "CommandBatch", "Command"]
 
@@ -147,6 +148,9 @@ class Controller:
         """Commands of N agents, each from its own observation (row ``i`` of ``obs``)."""
         if validate:
             obs.validate()
+        if self.solver == "numba" and fastpath.supported(self, obs.dim):
+            qp, z, lam, status, extras = fastpath.build_and_solve(self, obs)
+            return self._commands(qp, solution_from(qp, z, lam, status), extras)
         qp, extras = self.build(obs)
         sol = solve_batch(qp, self.solver)
         return self._commands(qp, sol, extras)

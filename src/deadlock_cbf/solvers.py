@@ -122,6 +122,11 @@ def _solve_numba(qp: QPBatch) -> QPSolution:
     from .batched import solve_qp_batch
 
     z, lam, status = solve_qp_batch(qp.H, qp.f, qp.A, qp.b, qp.mask)
+    return solution_from(qp, z, lam, status)
+
+
+def solution_from(qp: QPBatch, z: Array, lam: Array, status: NDArray[np.int_]) -> QPSolution:
+    """A :class:`QPSolution` for batched results, with the active rows found from the residuals."""
     norms = np.linalg.norm(qp.A, axis=2)
     resid = (qp.b - np.einsum("nmv,nv->nm", qp.A, np.nan_to_num(z))) / np.where(norms > 0, norms, 1.0)
     bs = np.abs(qp.b) / np.where(norms > 0, norms, 1.0)
