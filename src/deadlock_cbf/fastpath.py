@@ -28,13 +28,13 @@ _METHOD = {"clf-cbf": 0, "deadlock-resolution": 1, "adaptive": 2}
 
 
 @njit(cache=True)
-def _o_apply(v: np.ndarray, l: int, d: int, out: np.ndarray) -> None:
-    """out = E_l v (column l of O_d(v)) for the basis of :func:`deadlock_cbf.rotation.so_basis`, d ∈ {2, 3}."""
+def _o_apply(v: np.ndarray, lc: int, d: int, out: np.ndarray) -> None:
+    """out = E_l v (column lc of O_d(v)) for the basis of :func:`deadlock_cbf.rotation.so_basis`, d ∈ {2, 3}."""
     if d == 2:
         out[0], out[1] = -v[1], v[0]
-    elif l == 0:  # e_x × v
+    elif lc == 0:  # e_x × v
         out[0], out[1], out[2] = 0.0, -v[2], v[1]
-    elif l == 1:
+    elif lc == 1:
         out[0], out[1], out[2] = v[2], 0.0, -v[0]
     else:
         out[0], out[1], out[2] = -v[1], v[0], 0.0
@@ -189,14 +189,14 @@ def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, c
     dga = np.empty((d, kr))  # ∂a/∂ω = 2 O(rel) − O(a)
     col = np.empty(d)
     col2 = np.empty(d)
-    for l in range(kr):
-        _o_apply(rel, l, d, col)
-        _o_apply(av, l, d, col2)
+    for lc in range(kr):
+        _o_apply(rel, lc, d, col)
+        _o_apply(av, lc, d, col2)
         s = 0.0
         for a in range(d):
             s += col[a] * av[a]
-            dga[a, l] = 2.0 * col[a] - col2[a]
-        dvq[l] = s
+            dga[a, lc] = 2.0 * col[a] - col2[a]
+        dvq[lc] = s
     if form == 1 and d == 3:
         s = dvq[0] * axis[0] + dvq[1] * axis[1] + dvq[2] * axis[2]
         dvq[:] = 0.0
@@ -206,8 +206,8 @@ def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, c
     # CLF row
     for a in range(d):
         A[i, 0, a] = ((1.0 - zeta) * 2.0 * (xi[a] - goal[i, a]) + zeta * av[a]) * scale
-    for l in range(kr):
-        A[i, 0, d + l] = zeta * dvq[l] * scale
+    for lc in range(kr):
+        A[i, 0, d + lc] = zeta * dvq[lc] * scale
     A[i, 0, nv - 1] = -1.0
     b[i, 0] = -gamma * ((1.0 - zeta) * V + zeta * Vq) * scale
     mask[i, 0] = True
@@ -249,11 +249,11 @@ def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, c
                     pba = bb_ * av[a] - ab * bs[j, a]
                     pab = aa * bs[j, a] - ab * av[a]
                     A[i, row, a] = -(psi * (2.0 * pba + 2.0 * pab) + dpsi * gap * bs[j, a])
-                for l in range(kr):
+                for lc in range(kr):
                     s = 0.0
                     for a in range(d):
-                        s += dga[a, l] * (bb_ * av[a] - ab * bs[j, a])
-                    A[i, row, d + l] = -psi * s
+                        s += dga[a, lc] * (bb_ * av[a] - ab * bs[j, a])
+                    A[i, row, d + lc] = -psi * s
                 b[i, row] = beta * psi * gap
                 mask[i, row] = True
     degen_o[i] = degen
@@ -288,8 +288,8 @@ def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, c
         f[i, d] = -2.0 * qs * k_theta * (zeta * cap - theta)
     for a in range(d):
         H[i, a] = 2.0
-    for l in range(kr):
-        H[i, d + l] = 2.0 * qs
+    for lc in range(kr):
+        H[i, d + lc] = 2.0 * qs
     H[i, nv - 1] = 2.0 * p
 
 
