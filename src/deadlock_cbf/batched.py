@@ -147,14 +147,16 @@ def _one(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: np.nd
         tol = 1e-12
         for _outer in range(3 * cnt + 10):
             t = -1
-            best = tol
+            best = 0.0
+            rho = -resid[n]  # w_j = cs_j ρ (M_j y − c_j): test the violation in y-space, not w itself
             for j in range(cnt):
                 if passive[j] or blocked[j]:
                     continue
                 w = 0.0
                 for r in range(p):
                     w -= E[r, j] * resid[r]
-                if w > best:
+                viol = w / (cs[j] * rho) if rho > 1e-300 else w
+                if viol > 1e-11 * (1.0 + abs(c[j])) and w > best:
                     best = w
                     t = j
             if t < 0:

@@ -126,7 +126,18 @@ def _solve_numba(qp: QPBatch) -> QPSolution:
 
 
 def solution_from(qp: QPBatch, z: Array, lam: Array, status: NDArray[np.int_]) -> QPSolution:
-    """A :class:`QPSolution` for batched results, with the active rows found from the residuals."""
+    """A :class:`QPSolution` for batched results, with the active rows found from the residuals.
+
+    Agents whose batched solve reports a numerical failure (not an infeasibility) are re-solved with the
+    per-agent ``daqp`` backend, so a rare round-off failure of the kernel never becomes a fallback.
+    """
+    failed = np.flatnonzero(status == FAILED)
+    if failed.size:
+        sub = QPBatch(H=qp.H[failed], f=qp.f[failed], A=qp.A[failed], b=qp.b[failed], mask=qp.mask[failed],
+                      layout=qp.layout)
+        again = solve_batch(sub, "daqp")
+        z, lam, status = z.copy(), lam.copy(), status.copy()
+        z[failed], lam[failed], status[failed] = again.z, again.lam, again.status
     norms = np.linalg.norm(qp.A, axis=2)
     resid = (qp.b - np.einsum("nmv,nv->nm", qp.A, np.nan_to_num(z))) / np.where(norms > 0, norms, 1.0)
     bs = np.abs(qp.b) / np.where(norms > 0, norms, 1.0)
