@@ -47,6 +47,7 @@ def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, c
         P[6], P[7], P[8], P[9], P[10], P[11]
     resp_risk, theta_max, omega_max, k_theta, kappa, gate_k, esc, stall_v = P[12], P[13], P[14], P[15], P[16], \
         P[17], P[18], P[19]
+    act_rng = P[20]
     d = x.shape[1]
     K = ox.shape[1]
     kr = 1 if d == 2 else 3
@@ -107,7 +108,7 @@ def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, c
         risk = tmax
         gate = 1.0 - np.exp(-dist2 / (gate_k * ri) ** 2)
         if method == 2:
-            zeta = (1.0 / (1.0 + np.exp(-steep * (risk - c))) if cnt > 0 else 0.0) * gate
+            zeta = (1.0 / (1.0 + np.exp(-steep * (risk - c))) if cnt > 0 else 0.0) * wmax ** (1.0 / act_rng) * gate
         elif method == 1:
             zeta = wmax * gate
         else:
@@ -332,7 +333,7 @@ def build_and_solve(ctl: Controller, obs: ObservationBatch):
         ctl.weights(obs, np.zeros(n))  # raises the clear error if a broadcast risk is missing
     P = np.array([p.gamma, p.alpha, p.beta, p.p, p.q, p.epsilon, p.psi_width, p.psi_min, p.phi, p.c, p.steepness,
                   p.zeta_min, 1.0 if p.responsibility == "risk" else 0.0, p.theta_max, p.omega_max, p.k_theta,
-                  p.kappa_theta, p.goal_gate, p.escape_angle, p.stall_speed])
+                  p.kappa_theta, p.goal_gate, p.escape_angle, p.stall_speed, p.activation_range])
     center = ctl.rotation_center(d) if form == 0 else np.zeros(d)
     A = np.empty((n, m, nv))
     b = np.empty((n, m))

@@ -55,12 +55,13 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "kappa_theta": ("κ_θ", "1/s", "roundabout: rate of the CBF keeping θ in [0, θ_max] (κ_θ dt ≤ 1)"),
     "risk_tau": ("τ", "s", "roundabout: time constant of the broadcast-velocity low-pass in the risk"),
     "goal_gate": ("κ_g", "-", "roundabout: ζ is gated by 1 − exp(−‖x − g‖²/(κ_g r)²)"),
+    "activation_range": ("λ", "-", "roundabout adaptive: ζ weighted by max_j exp(−max(h_ij/(r_i+r_j)², 0)/λ)"),
     "escape_angle": ("θ_esc", "rad", "roundabout: a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
     "stall_speed": ("ν", "-", "roundabout: stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
 }
 
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
-             "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed")
+             "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed", "activation_range")
 _FORMULATIONS = ("paper", "roundabout")
 _NONNEGATIVE = ("epsilon", "phi")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
@@ -100,6 +101,7 @@ class Params:
     kappa_theta: float = 10.0
     risk_tau: float = 0.5
     goal_gate: float = 2.0
+    activation_range: float = 3.0
     escape_angle: float = 0.9 * math.pi
     stall_speed: float = 0.1
 

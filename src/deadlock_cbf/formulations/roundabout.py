@@ -11,15 +11,19 @@ the evidence):
       V_q = ‖x − ĝ‖² / r_i,  ĝ = x̄ + Qᵀ(g − x̄),  x̄ = Σ_j w_j x_j / Σ_j w_j,  w_j = exp(−max(h_ij/(r_i+r_j)², 0));
   this is the paper's V(Q(x − c) + c) (Eq. 11) with c = x̄; dividing V and V_q by r_i and weighting ω by
   q r_i² makes the QP scale-free (lengths × s give the same motion × s, see the scale-invariance test);
-* θ_i is a bounded angle: 0 ≤ θ ≤ θ_max by a CBF on the rotation state (ω ≤ κ(θ_max − θ), −ω ≤ κθ),
-  |ω| ≤ ω_max, with a restoring nominal rate in the cost q r_i²(ω − ω_nom)², ω_nom = k_θ(ζθ_max − θ);
+* θ_i is a bounded angle: 0 ≤ θ ≤ θ_cap by a CBF on the rotation state (ω ≤ κ(θ_cap − θ), −ω ≤ κθ),
+  |ω| ≤ ω_max, with a restoring nominal rate in the cost q r_i²(ω − ω_nom)², ω_nom = k_θ(ζ θ_cap − θ);
   the virtual goal can no longer spin onto the agent (mechanism 1);
+* wedge escape: θ_cap = θ_max + s_i(θ_esc − θ_max), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
+  away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam;
 * risk, scale-free and N-free (the worst neighbour, not the mean):
       R_i = max_j −(ḣ_ij + α h_ij) / (r_i + r_j)²,  ḣ_ij = ∇h_ijᵀ(ū_i − ū_j),
-  with ū the broadcast velocity low-pass filtered with time constant τ (no chatter, mechanism 3);
-* ζ_i = σ(t(R_i − c)) · (1 − exp(−‖x_i − g_i‖² / (κ_g r_i)²)): the last factor is a goal gate, so agents already
-  at a crowded goal stop circulating.  ``deadlock-resolution`` (always on) has no risk switch: its ζ_i is the
-  proximity max_j w_j times the gate, the analogue of the ψ(h) that weights Reis's auxiliary CBF; ``clf-cbf`` ζ = 0.
+  with ū the broadcast velocity low-pass filtered with time constant τ (less chatter, mechanism 3);
+* ``adaptive``: ζ_i = σ(t(R_i − c)) · max_j w_j^{1/λ} · gate, with w_j as above, λ the activation range and
+  gate = 1 − exp(−‖x_i − g_i‖² / (κ_g r_i)²): the risk switches the resolution on only near a neighbour, and
+  agents already at a crowded goal stop circulating;
+* ``deadlock-resolution`` (always on, no risk switch): ζ_i = max_j w_j · gate, the analogue of the ψ(h) that weights
+  Reis's auxiliary CBF;  ``clf-cbf``: ζ = 0;
 * no auxiliary D-CBF: the common turning sense clears pairwise and multi-neighbour wedges alike (mechanism 2).
 
 In 3D the rotation is about one axis per agent, n_i = the component of e_z normal to the goal direction
@@ -100,7 +104,8 @@ class RoundaboutFormulation:
         gate = 1.0 - np.exp(-np.sum((obs.x - obs.goal) ** 2, axis=1) / (p.goal_gate * obs.radius) ** 2)
         w = np.where(obs.mask, np.exp(-np.maximum(h_scaled, 0.0)), 0.0)
         if ctl.method == "adaptive":
-            zeta = np.where(sensed, expit(p.steepness * (risk - p.c)), 0.0) * gate
+            near = w.max(axis=1, initial=0.0) ** (1.0 / p.activation_range)
+            zeta = np.where(sensed, expit(p.steepness * (risk - p.c)), 0.0) * near * gate
         elif ctl.method == "deadlock-resolution":  # always on, weighted by proximity as Reis's ψ(h)
             zeta = w.max(axis=1, initial=0.0) * gate
         else:
