@@ -52,12 +52,19 @@ def test_far_apart_agents_move_as_plain_clf():
 
 
 def test_scale_free_metres_match_authors_units():
-    """Lengths × 0.1 (metres) give the same motion × 0.1 with the same default parameters."""
+    """Lengths × 0.1 (metres) give the same motion × 0.1 with the same default parameters.
+
+    The closed loop is chaotic in crowds (round-off differences grow ~10× per 10 steps here), so the trajectories
+    are compared exactly over the first 60 steps and by outcome over the whole run.
+    """
     sc = builtin("circle-swap", 5).perturbed(7)
-    big = simulate(sc, Controller("adaptive"), steps=300)
-    small = simulate(sc.scaled(0.1), Controller("adaptive"), steps=300)
+    big = simulate(sc, Controller("adaptive"), steps=60)
+    small = simulate(sc.scaled(0.1), Controller("adaptive"), steps=60)
     np.testing.assert_allclose(small.x, 0.1 * big.x, atol=1e-6)
-    np.testing.assert_allclose(small.zeta, big.zeta, atol=1e-4)  # equal up to round-off amplified over 300 steps
+    np.testing.assert_allclose(small.zeta, big.zeta, atol=1e-6)
+    for scale in (1.0, 0.1, 10.0):
+        _, m = _run(sc.scaled(scale), "adaptive")
+        assert m["all_reached"] and m["collisions"] == 0, scale
 
 
 def test_rotation_state_stays_bounded():

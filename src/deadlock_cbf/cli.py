@@ -1,4 +1,4 @@
-"""The ``deadlock-cbf`` command line: ``list``, ``params``, ``run``, ``reproduce``.
+"""The ``deadlock-cbf`` command line: ``list``, ``params``, ``run``, ``reproduce``, ``bench``.
 
 Errors are one line on stderr and exit status 2; no traceback, no half-written output folder.
 """
@@ -51,7 +51,21 @@ def build_parser() -> argparse.ArgumentParser:
     rr.add_argument("--jobs", type=int, default=None, help="worker processes (default: up to 2)")
     rr.add_argument("--quick", action="store_true",
                     help="a small smoke version (N = 4, 5; 2 trials; 150 steps) — not the paper's numbers")
+    bp = sub.add_parser("bench", help="speed against the routes a user would otherwise take, side by side")
+    bp.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
+    bp.add_argument("--json", default=None, help="also write the raw numbers to this file")
     return ap
+
+
+def _bench(args: argparse.Namespace) -> None:
+    from .bench import format_report, run_bench
+
+    res = run_bench(quick=args.quick)
+    print(format_report(res))
+    if args.json:
+        from pathlib import Path
+
+        Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
 
 
 def _list() -> None:
@@ -109,6 +123,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _run(args)
         elif args.command == "reproduce":
             _reproduce(args)
+        elif args.command == "bench":
+            _bench(args)
     except DeadlockCBFError as exc:
         print(f"deadlock-cbf: error: {exc}", file=sys.stderr)
         return 2

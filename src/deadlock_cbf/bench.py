@@ -1,0 +1,286 @@
+"""``deadlock-cbf bench``: speed of the project against the routes a user would otherwise take, side by side.
+
+Everything is measured in one run on the same instances; each figure is a median over repeats.  Peers whose
+package is missing (``pip install 'deadlock-cbf[bench]'``) are reported as skipped.
+
+1. per-agent solve of the adaptive QP of Eq. 20 (paper formulation, auxiliary rows present) for 3, 11 and 49
+   neighbours: the project's batched kernel (per agent), its per-agent interface ``Controller.command``, daqp's
+   native API, qpsolvers + OSQP (the authors' stack), qpsolvers + daqp, cvxpy with Parameters, cvxopt;
+   with the largest deviation of each route's command from a tight reference (clarabel, tolerances 1e-12);
+2. a whole ``adaptive`` step with N = 1000 (sensing radius: ≈ 10 neighbours): the project's batched step against
+   a per-agent loop over each peer (the loop's solve time measured on a subset of agents and scaled to N);
+3. scaling of the full step from N = 10 to 10 000, with the exponent fitted between 1 000 and 10 000.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .controller import Controller
+from .observation import Observation
+from .params import preset
+from .qp import QPBatch
+from .scenarios import Scenario
+from .sensing import observe
+from .simulator import initial_state, step
+
+__all__ = ["run_bench", "format_report"]
+
+Array = np.ndarray
+
+
+def _median_time(fn: Callable[[], Any], repeat: int = 7, number: int = 1) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        for _ in range(number):
+            fn()
+        times.append((time.perf_counter() - t) / number)
+    return float(np.median(times))
+
+
+def _instances(k: int, count: int, seed: int = 0) -> tuple[Controller, Any, QPBatch]:
+    """``count`` agents, each with k neighbours near contact (auxiliary rows present), paper adaptive."""
+    rng = np.random.default_rng(seed)
+    n = count * (k + 1)
+    x = np.zeros((n, 2))
+    for a in range(count):
+        c = np.array([60.0 * a, 0.0])
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k)) if k else np.zeros(0)
+        ang = ang + np.arange(k) * 0.0
+        rad = np.linspace(4.3, 4.3 + 4.5 * k / 12, k) if k else np.zeros(0)
+        x[a * (k + 1)] = c
+        x[a * (k + 1) + 1:(a + 1) * (k + 1)] = c + np.stack([rad * np.cos(ang), rad * np.sin(ang)], 1)
+    x = _separate(x, 4.05)
+    goal = x + rng.normal(0, 10, x.shape)
+    Q = np.stack([np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]) for t in rng.uniform(0, 1, n)])
+    u_last = rng.normal(0, 2, x.shape)
+    p = preset("paper").replace(psi_width=30.0, sensing_radius=4.5 * k / 12 + 8.0)
+    ctl = Controller("adaptive", p)
+    obs = observe(x, goal, np.full(n, 2.0), Q, u_last, sensing_radius=p.sensing_radius)
+    keep = np.arange(0, n, k + 1)  # the central agents only
+    sub = _take(obs, keep)
+    qp, _ = ctl.build(sub)
+    return ctl, sub, qp
+
+
+def _separate(x: Array, dmin: float) -> Array:
+    for _ in range(200):
+        e = x[:, None] - x[None]
+        d = np.linalg.norm(e, axis=-1) + np.eye(len(x)) * 1e9
+        if d.min() >= dmin:
+            break
+        push = np.where((d < dmin)[..., None], e / d[..., None] * (dmin - d)[..., None] * 0.6, 0.0).sum(1)
+        x = x + push
+    return x
+
+
+def _take(obs: Any, idx: Array) -> Any:
+    from .observation import ObservationBatch
+
+    return ObservationBatch(**{f: getattr(obs, f)[idx] for f in obs.__dataclass_fields__})
+
+
+def _peer_solvers() -> dict[str, Callable[[Array, Array, Array, Array], Array] | None]:
+    """Per-QP solve functions of the peer routes (None where the package is missing)."""
+    peers: dict[str, Callable[[Array, Array, Array, Array], Array] | None] = {}
+    have = {m: importlib.util.find_spec(m) is not None for m in ("daqp", "qpsolvers", "osqp", "cvxpy", "cvxopt")}
+    if have["daqp"]:
+        import daqp
+
+        peers["daqp native"] = lambda H, f, A, b: daqp.solve(np.diag(H), f, A, b)[0]
+    else:
+        peers["daqp native"] = None
+    if have["qpsolvers"] and have["osqp"]:
+        import qpsolvers
+
+        peers["qpsolvers + OSQP"] = lambda H, f, A, b: qpsolvers.solve_qp(np.diag(H), f, A, b, solver="osqp")
+    else:
+        peers["qpsolvers + OSQP"] = None
+    if have["qpsolvers"] and have["daqp"]:
+        import qpsolvers
+
+        peers["qpsolvers + daqp"] = lambda H, f, A, b: qpsolvers.solve_qp(np.diag(H), f, A, b, solver="daqp")
+    else:
+        peers["qpsolvers + daqp"] = None
+    peers["cvxpy (Parameters)"] = _cvxpy_route() if have["cvxpy"] else None
+    if have["cvxopt"]:
+        import cvxopt
+        from cvxopt import solvers as cvs
+
+        cvs.options["show_progress"] = False
+
+        def _cvxopt(H: Array, f: Array, A: Array, b: Array) -> Array:
+            sol = cvs.qp(cvxopt.matrix(np.diag(H)), cvxopt.matrix(f), cvxopt.matrix(A), cvxopt.matrix(b))
+            return np.array(sol["x"]).ravel()
+
+        peers["cvxopt solvers.qp"] = _cvxopt
+    else:
+        peers["cvxopt solvers.qp"] = None
+    return peers
+
+
+def _cvxpy_route() -> Callable[[Array, Array, Array, Array], Array]:
+    import cvxpy as cp
+
+    cache: dict[tuple[int, int], Any] = {}
+
+    def solve(H: Array, f: Array, A: Array, b: Array) -> Array:
+        key = A.shape
+        if key not in cache:  # a Parameter-based problem per shape, re-solved with new data (typical research code)
+            z = cp.Variable(A.shape[1])
+            Hs, fp, Ap, bp = cp.Parameter(A.shape[1], nonneg=True), cp.Parameter(A.shape[1]), cp.Parameter(key), \
+                cp.Parameter(A.shape[0])
+            prob = cp.Problem(cp.Minimize(0.5 * cp.sum(cp.multiply(Hs, cp.square(z))) + fp @ z), [Ap @ z <= bp])
+            cache[key] = (prob, z, Hs, fp, Ap, bp)
+        prob, z, Hs, fp, Ap, bp = cache[key]
+        Hs.value, fp.value, Ap.value, bp.value = H, f, A, b
+        prob.solve(solver=cp.CLARABEL if "CLARABEL" in cp.installed_solvers() else None)
+        return np.asarray(z.value)
+
+    return solve
+
+
+def _reference(H: Array, f: Array, A: Array, b: Array) -> Array:
+    from .solvers import _clarabel
+
+    return _clarabel(H, f, A, b)[0]
+
+
+def _rows(qp: QPBatch, i: int) -> tuple[Array, Array, Array, Array]:
+    m = qp.mask[i]
+    return qp.H[i], qp.f[i], qp.A[i, m], qp.b[i, m]
+
+
+def per_agent(ks: tuple[int, ...] = (3, 11, 49), count: int = 40) -> dict[str, Any]:
+    """Median µs per agent-solve and max |Δu| against the tight reference, per route and neighbour count."""
+    peers = _peer_solvers()
+    out: dict[str, Any] = {}
+    for k in ks:
+        ctl, obs, qp = _instances(k, count)
+        ref = np.array([_reference(*_rows(qp, i)) for i in range(count)])
+        row: dict[str, Any] = {}
+        fast = ctl.command_batch(obs, validate=False)
+        row["deadlock-cbf batched kernel"] = (
+            _median_time(lambda: ctl.command_batch(obs, validate=False)) / count * 1e6,
+            float(np.nanmax(np.abs(fast.u - ref[:, :2]))),
+        )
+        o = _observation(obs, 0)
+        cmd = ctl.command(o)
+        row["deadlock-cbf Controller.command"] = (_median_time(lambda: ctl.command(o), number=20) * 1e6,
+                                                  float(np.max(np.abs(cmd.u - ref[0, :2]))))
+        for name, fn in peers.items():
+            if fn is None:
+                row[name] = None
+                continue
+            sols = [np.asarray(fn(*_rows(qp, i)), dtype=float) for i in range(count)]
+            err = float(np.nanmax([np.max(np.abs(s[:2] - r[:2])) for s, r in zip(sols, ref)]))
+            sub = range(min(count, 10))
+            t = _median_time(lambda: [fn(*_rows(qp, i)) for i in sub], repeat=5) / len(sub)
+            row[name] = (t * 1e6, err)
+        out[str(k)] = row
+    return out
+
+
+def _observation(obs: Any, i: int) -> Observation:
+    m = obs.mask[i] & ~obs.other_static[i]
+    return Observation(x=obs.x[i], goal=obs.goal[i], radius=float(obs.radius[i]), Q=obs.Q[i], u_last=obs.u_last[i],
+                       neighbor_x=obs.other_x[i, m], neighbor_radius=obs.other_radius[i, m],
+                       neighbor_u=obs.other_u[i, m])
+
+
+def _grid_scenario(n: int, spacing: float = 5.0) -> Scenario:
+    side = int(np.ceil(np.sqrt(n)))
+    g = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2)[:n] * spacing
+    rng = np.random.default_rng(0)
+    return Scenario(name=f"grid-{n}", starts=g + rng.uniform(-0.3, 0.3, g.shape), goals=g[::-1].copy(),
+                    radii=np.full(n, 2.0))
+
+
+def full_step(ns: tuple[int, ...] = (10, 100, 1000, 3000, 10000), preset_name: str = "default") -> dict[str, Any]:
+    """Median ms of a full adaptive step (neighbours + rows + solve + integrate) per N; grid, r_s = 8."""
+    out: dict[str, Any] = {}
+    for n in ns:
+        sc = _grid_scenario(n)
+        ctl = Controller("adaptive", preset(preset_name).replace(sensing_radius=8.0))
+        st = initial_state(sc, ctl)
+        st, _ = step(sc, st, ctl)
+        k = observe(st.x, sc.goals, sc.radii, st.Q, st.u_last, sensing_radius=8.0).mask.shape[1]
+        out[str(n)] = {"ms": _median_time(lambda: step(sc, st, ctl), repeat=7 if n <= 3000 else 3) * 1e3,
+                       "max_neighbours": int(k)}
+    ns_fit = [n for n in ns if n >= 1000]
+    if len(ns_fit) >= 2:
+        t = [out[str(n)]["ms"] for n in ns_fit]
+        out["exponent_1000_10000"] = float(np.polyfit(np.log(ns_fit), np.log(t), 1)[0])
+    return out
+
+
+def step_vs_loops(n: int = 1000, subset: int = 50) -> dict[str, Any]:
+    """The batched step at N = n against per-agent loops over the peers (their solves timed on a subset)."""
+    sc = _grid_scenario(n)
+    ctl = Controller("adaptive", preset("default").replace(sensing_radius=8.0))
+    st = initial_state(sc, ctl)
+    st, _ = step(sc, st, ctl)
+    ours = _median_time(lambda: step(sc, st, ctl)) * 1e3
+    obs = observe(st.x, sc.goals, sc.control_radii, st.Q, st.u_last, sensing_radius=8.0)
+    build = _median_time(lambda: ctl.build(obs), repeat=5) * 1e3
+    qp, _ = ctl.build(obs)
+    out: dict[str, Any] = {"deadlock-cbf batched step": ours, "numpy row building (all agents)": build}
+    for name, fn in _peer_solvers().items():
+        if fn is None:
+            out[name] = None
+            continue
+        idx = range(subset)
+        t = _median_time(lambda: [fn(*_rows(qp, i)) for i in idx], repeat=3) / subset
+        out[name] = build + t * n * 1e3
+    return out
+
+
+def run_bench(quick: bool = False) -> dict[str, Any]:
+    """Every measurement; ``quick`` shrinks the sizes (for tests and smoke runs)."""
+    t0 = time.perf_counter()
+    ctl, obs, _ = _instances(3, 2)
+    ctl.command_batch(obs)  # JIT warm-up (compiled once, cached on disk)
+    warm = time.perf_counter() - t0
+    res: dict[str, Any] = {"warmup_s": warm}
+    res["per_agent_us"] = per_agent((3, 11) if quick else (3, 11, 49), count=6 if quick else 40)
+    res["step_vs_loops_ms"] = step_vs_loops(100 if quick else 1000, subset=5 if quick else 50)
+    res["full_step_ms"] = full_step((10, 100) if quick else (10, 100, 1000, 3000, 10000))
+    return res
+
+
+def format_report(res: dict[str, Any]) -> str:
+    lines = [f"JIT warm-up (first call; cached on disk afterwards): {res['warmup_s']:.2f} s", "",
+             "Per-agent solve of Eq. 20 (adaptive, paper formulation), median µs [max |Δu| vs clarabel at 1e-12]:"]
+    ks = list(res["per_agent_us"])
+    names = list(res["per_agent_us"][ks[0]])
+    base = {k: res["per_agent_us"][k]["deadlock-cbf batched kernel"][0] for k in ks}
+    lines.append("| route | " + " | ".join(f"{k} neighbours" for k in ks) + " |")
+    lines.append("|---" * (len(ks) + 1) + "|")
+    for name in names:
+        cells = []
+        for k in ks:
+            v = res["per_agent_us"][k][name]
+            cells.append("skipped (not installed)" if v is None else
+                         f"{v[0]:.1f} µs ({v[0] / base[k]:.0f}×) [{v[1]:.1e}]")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    sv = res["step_vs_loops_ms"]
+    ours = sv["deadlock-cbf batched step"]
+    lines += ["", "Whole adaptive step, default formulation (ms; peers: NumPy rows + a per-agent solve loop):",
+              "| route | ms | ratio to deadlock-cbf |", "|---|---|---|"]
+    for name, v in sv.items():
+        lines.append(f"| {name} | " + ("skipped | –" if v is None else f"{v:.2f} | {v / ours:.1f}×") + " |")
+    fs = res["full_step_ms"]
+    lines += ["", "Scaling of the full adaptive step (grid, sensing radius 8):", "| N | max neighbours | ms |",
+              "|---|---|---|"]
+    for n, v in fs.items():
+        if n.isdigit():
+            lines.append(f"| {n} | {v['max_neighbours']} | {v['ms']:.2f} |")
+    if "exponent_1000_10000" in fs:
+        lines.append(f"\nFitted exponent of the step time from N = 1 000 to 10 000: {fs['exponent_1000_10000']:.2f}")
+    return "\n".join(lines)
