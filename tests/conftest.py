@@ -30,8 +30,13 @@ def random_world(rng: np.random.Generator, n: int, d: int, near: bool = True):
     from deadlock_cbf.rotation import initial_rotation, integrate_rotation
 
     pts: list[np.ndarray] = []
-    while len(pts) < n:
-        p = rng.uniform(-7, 7, d) if near else rng.uniform(-30, 30, d)
+    half = 7.0 if near else 30.0
+    for attempt in range(100_000):
+        if len(pts) == n:
+            break
+        if attempt and attempt % 2000 == 0:
+            half *= 1.2  # crowded: widen the box rather than loop forever
+        p = rng.uniform(-half, half, d)
         if all(np.linalg.norm(p - q) > 4.05 for q in pts):
             pts.append(p)
     x = np.array(pts)

@@ -81,12 +81,16 @@ def _random_scenario(seed: int, n: int, n_obs: int) -> Scenario:
 
     def spread(k: int, rad: np.ndarray, taken: list[tuple[np.ndarray, float]]) -> np.ndarray:
         pts = []
-        while len(pts) < k:
+        for _ in range(10_000):
+            if len(pts) == k:
+                break
             p_ = rng.uniform(-side / 2, side / 2, 2)
             ri = rad[len(pts)]
             if all(np.linalg.norm(p_ - q) > 3.0 * (ri + rq) for q, rq in taken):
                 pts.append(p_)
                 taken.append((p_, ri))
+        if len(pts) < k:
+            raise ScenarioError("could not place the discs")
         return np.array(pts)
 
     obs_r = rng.uniform(0.5, 3.0, n_obs)

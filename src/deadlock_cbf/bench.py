@@ -86,9 +86,12 @@ def _take(obs: Any, idx: Array) -> Any:
     return ObservationBatch(**{f: getattr(obs, f)[idx] for f in obs.__dataclass_fields__})
 
 
-def _peer_solvers() -> dict[str, Callable[[Array, Array, Array, Array], Array] | None]:
+Solve = Callable[[Array, Array, Array, Array], Any]
+
+
+def _peer_solvers() -> dict[str, Solve | None]:
     """Per-QP solve functions of the peer routes (None where the package is missing)."""
-    peers: dict[str, Callable[[Array, Array, Array, Array], Array] | None] = {}
+    peers: dict[str, Solve | None] = {}
     have = {m: importlib.util.find_spec(m) is not None for m in ("daqp", "qpsolvers", "osqp", "cvxpy", "cvxopt")}
     if have["daqp"]:
         import daqp

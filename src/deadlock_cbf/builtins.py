@@ -100,10 +100,14 @@ def _random_goals(n: int) -> Scenario:
 
     def sample() -> np.ndarray:
         pts: list[np.ndarray] = []
-        while len(pts) < n:
+        for _ in range(1000 * n):
+            if len(pts) == n:
+                break
             p = rng.uniform(-side / 2, side / 2, 2)
             if all(np.linalg.norm(p - q) > 5.0 for q in pts):
                 pts.append(p)
+        if len(pts) < n:
+            raise ScenarioError(f"random-goals could not place {n} agents")
         return np.array(pts)
 
     return Scenario(name="random-goals", starts=sample(), goals=sample(), radii=np.full(n, 2.0), steps=600,

@@ -47,7 +47,7 @@ def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, c
         P[6], P[7], P[8], P[9], P[10], P[11]
     resp_risk, theta_max, omega_max, k_theta, kappa, gate_k, esc, stall_v = P[12], P[13], P[14], P[15], P[16], \
         P[17], P[18], P[19]
-    act_rng = P[20]
+    act_rng, speed_f = P[20], P[21]
     d = x.shape[1]
     K = ox.shape[1]
     kr = 1 if d == 2 else 3
@@ -284,7 +284,13 @@ def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, c
         b[i, rowp], b[i, rowp + 1] = omega_max, omega_max
         b[i, rowp + 2] = max(kappa * (cap - theta), -omega_max)
         b[i, rowp + 3] = kappa * theta
-        for r_ in range(4):
+        ucap = speed_f * gamma * max(np.sqrt(dist2), ri)
+        for a in range(d):
+            A[i, rowp + 4 + a, a] = 1.0
+            A[i, rowp + 4 + d + a, a] = -1.0
+            b[i, rowp + 4 + a] = ucap
+            b[i, rowp + 4 + d + a] = ucap
+        for r_ in range(4 + 2 * d):
             mask[i, rowp + r_] = True
         f[i, d] = -2.0 * qs * k_theta * (zeta * cap - theta)
     for a in range(d):
@@ -327,13 +333,13 @@ def build_and_solve(ctl: Controller, obs: ObservationBatch):
     k_oth = obs.mask.shape[1]
     kr = 1 if d == 2 else 3
     form = 0 if p.formulation == "paper" else 1
-    layout = RowLayout(n_others=k_oth, dim=d, n_rot=kr, bounded=p.u_max is not None, n_extra=4 * form)
+    layout = RowLayout(n_others=k_oth, dim=d, n_rot=kr, bounded=p.u_max is not None, n_extra=(4 + 2 * d) * form)
     nv, m = layout.n_vars, layout.n_rows
     if p.responsibility == "risk":
         ctl.weights(obs, np.zeros(n))  # raises the clear error if a broadcast risk is missing
     P = np.array([p.gamma, p.alpha, p.beta, p.p, p.q, p.epsilon, p.psi_width, p.psi_min, p.phi, p.c, p.steepness,
                   p.zeta_min, 1.0 if p.responsibility == "risk" else 0.0, p.theta_max, p.omega_max, p.k_theta,
-                  p.kappa_theta, p.goal_gate, p.escape_angle, p.stall_speed, p.activation_range])
+                  p.kappa_theta, p.goal_gate, p.escape_angle, p.stall_speed, p.activation_range, p.speed_factor])
     center = ctl.rotation_center(d) if form == 0 else np.zeros(d)
     A = np.empty((n, m, nv))
     b = np.empty((n, m))

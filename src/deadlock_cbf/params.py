@@ -56,12 +56,13 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "risk_tau": ("τ", "s", "roundabout: time constant of the broadcast-velocity low-pass in the risk"),
     "goal_gate": ("κ_g", "-", "roundabout: ζ is gated by 1 − exp(−‖x − g‖²/(κ_g r)²)"),
     "activation_range": ("λ", "-", "roundabout adaptive: ζ weighted by max_j exp(−max(h_ij/(r_i+r_j)², 0)/λ)"),
+    "speed_factor": ("κ_u", "-", "roundabout: speed bound ‖u‖∞ ≤ κ_u γ max(‖x − g‖, r) as QP rows"),
     "escape_angle": ("θ_esc", "rad", "roundabout: a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
     "stall_speed": ("ν", "-", "roundabout: stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
 }
 
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
-             "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed", "activation_range")
+             "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed", "activation_range", "speed_factor")
 _FORMULATIONS = ("paper", "roundabout")
 _NONNEGATIVE = ("epsilon", "phi")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
@@ -102,6 +103,7 @@ class Params:
     risk_tau: float = 0.5
     goal_gate: float = 2.0
     activation_range: float = 3.0
+    speed_factor: float = 1.0
     escape_angle: float = 0.9 * math.pi
     stall_speed: float = 0.1
 

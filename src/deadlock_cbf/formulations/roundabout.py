@@ -14,6 +14,8 @@ the evidence):
 * θ_i is a bounded angle: 0 ≤ θ ≤ θ_cap by a CBF on the rotation state (ω ≤ κ(θ_cap − θ), −ω ≤ κθ),
   |ω| ≤ ω_max, with a restoring nominal rate in the cost q r_i²(ω − ω_nom)², ω_nom = k_θ(ζ θ_cap − θ);
   the virtual goal can no longer spin onto the agent (mechanism 1);
+* speed bound: ‖u‖∞ ≤ κ_u γ max(‖x_i − g_i‖, r_i) — the CLF-QP's min-norm-plus-slack trade-off otherwise commands
+  bursts of several times the nominal speed when the CLF gradient is nearly tangent to an active CBF;
 * wedge escape: θ_cap = θ_max + s_i(θ_esc − θ_max), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
   away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam;
 * risk, scale-free and N-free (the worst neighbour, not the mean):
@@ -138,11 +140,16 @@ class RoundaboutFormulation:
         weight = ctl.weights(obs, risk)
         k_rot = clf.dVq_domega.shape[1]
         nv = d + k_rot + 1
-        A = np.zeros((n, 4, nv))
+        A = np.zeros((n, 4 + 2 * d, nv))
         A[:, 0, d], A[:, 1, d], A[:, 2, d], A[:, 3, d] = 1.0, -1.0, 1.0, -1.0
-        b = np.stack([np.full(n, p.omega_max), np.full(n, p.omega_max),
-                      np.maximum(p.kappa_theta * (cap - theta), -p.omega_max), p.kappa_theta * theta], axis=1)
-        extra = (A, b, np.ones((n, 4), dtype=bool))
+        A[:, 4:4 + d, :d] = np.eye(d)
+        A[:, 4 + d:, :d] = -np.eye(d)
+        u_cap = p.speed_factor * p.gamma * np.maximum(np.linalg.norm(obs.x - obs.goal, axis=1), obs.radius)
+        b = np.concatenate([np.stack([np.full(n, p.omega_max), np.full(n, p.omega_max),
+                                      np.maximum(p.kappa_theta * (cap - theta), -p.omega_max),
+                                      p.kappa_theta * theta], axis=1), np.repeat(u_cap[:, None], 2 * d, axis=1)],
+                           axis=1)
+        extra = (A, b, np.ones((n, 4 + 2 * d), dtype=bool))
         omega_nom = np.zeros((n, k_rot))
         omega_nom[:, 0] = p.k_theta * (zeta * cap - theta)
         qp = build_qp(p, clf, bar, None, zeta, weight, obs.mask, None, omega_nominal=omega_nom,
