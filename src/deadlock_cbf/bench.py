@@ -3,8 +3,8 @@
 Everything is measured in one run on the same instances; each figure is a median over repeats.  Peers whose
 package is missing (``pip install 'deadlock-cbf[bench]'``) are reported as skipped.
 
-1. per-agent solve of the adaptive QP of Eq. 20 (paper formulation, auxiliary rows present) for 3, 11 and 49
-   neighbours: the project's batched kernel (per agent), its per-agent interface ``Controller.command``, daqp's
+1. per-agent solve of the QP of Eq. 20 (paper formulation, ζ = 1, one auxiliary row per neighbour) for 3, 11 and
+   49 neighbours: the project's batched kernel (per agent), its per-agent interface ``Controller.command``, daqp's
    native API, qpsolvers + OSQP (the authors' stack), qpsolvers + daqp, cvxpy with Parameters, cvxopt;
    with the largest deviation of each route's command from a tight reference (clarabel, tolerances 1e-12);
 2. a whole ``adaptive`` step with N = 1000 (sensing radius: ≈ 10 neighbours): the project's batched step against
@@ -44,40 +44,32 @@ def _median_time(fn: Callable[[], Any], repeat: int = 7, number: int = 1) -> flo
     return float(np.median(times))
 
 
-def _instances(k: int, count: int, seed: int = 0) -> tuple[Controller, Any, QPBatch]:
-    """``count`` agents, each with k neighbours near contact (auxiliary rows present), paper adaptive."""
+def _instances(k: int, count: int, seed: int = 0, method: str = "deadlock-resolution"
+               ) -> tuple[Controller, Any, QPBatch]:
+    """``count`` agents, each with k neighbours near contact; paper formulation, Eq. 20 with its auxiliary rows."""
     rng = np.random.default_rng(seed)
-    n = count * (k + 1)
-    x = np.zeros((n, 2))
+    reach = float(np.sqrt(4.1**2 + 9.0 * k))  # room for k discs of radius 2 around the centre one
+    pts: list[Array] = []
     for a in range(count):
-        c = np.array([60.0 * a, 0.0])
-        ang = np.sort(rng.uniform(0, 2 * np.pi, k)) if k else np.zeros(0)
-        ang = ang + np.arange(k) * 0.0
-        rad = np.linspace(4.3, 4.3 + 4.5 * k / 12, k) if k else np.zeros(0)
-        x[a * (k + 1)] = c
-        x[a * (k + 1) + 1:(a + 1) * (k + 1)] = c + np.stack([rad * np.cos(ang), rad * np.sin(ang)], 1)
-    x = _separate(x, 4.05)
+        c = np.array([3.0 * reach * a, 0.0])
+        cluster = [c]
+        while len(cluster) < k + 1:
+            r, t = rng.uniform(4.1, reach), rng.uniform(0, 2 * np.pi)
+            q = c + r * np.array([np.cos(t), np.sin(t)])
+            if all(np.linalg.norm(q - o) >= 4.1 for o in cluster):
+                cluster.append(q)
+        pts.extend(cluster)
+    x = np.array(pts)
+    n = x.shape[0]
     goal = x + rng.normal(0, 10, x.shape)
     Q = np.stack([np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]) for t in rng.uniform(0, 1, n)])
     u_last = rng.normal(0, 2, x.shape)
-    p = preset("paper").replace(psi_width=30.0, sensing_radius=4.5 * k / 12 + 8.0)
-    ctl = Controller("adaptive", p)
+    p = preset("paper").replace(psi_width=30.0, sensing_radius=reach + 0.5)
+    ctl = Controller(method, p)
     obs = observe(x, goal, np.full(n, 2.0), Q, u_last, sensing_radius=p.sensing_radius)
-    keep = np.arange(0, n, k + 1)  # the central agents only
-    sub = _take(obs, keep)
+    sub = _take(obs, np.arange(0, n, k + 1))  # the central agents only
     qp, _ = ctl.build(sub)
     return ctl, sub, qp
-
-
-def _separate(x: Array, dmin: float) -> Array:
-    for _ in range(200):
-        e = x[:, None] - x[None]
-        d = np.linalg.norm(e, axis=-1) + np.eye(len(x)) * 1e9
-        if d.min() >= dmin:
-            break
-        push = np.where((d < dmin)[..., None], e / d[..., None] * (dmin - d)[..., None] * 0.6, 0.0).sum(1)
-        x = x + push
-    return x
 
 
 def _take(obs: Any, idx: Array) -> Any:
@@ -181,13 +173,22 @@ def per_agent(ks: tuple[int, ...] = (3, 11, 49), count: int = 40) -> dict[str, A
             if fn is None:
                 row[name] = None
                 continue
-            sols = [np.asarray(fn(*_rows(qp, i)), dtype=float) for i in range(count)]
-            err = float(np.nanmax([np.max(np.abs(s[:2] - r[:2])) for s, r in zip(sols, ref)]))
+            sols = [_as_solution(fn(*_rows(qp, i)), qp.H.shape[1]) for i in range(count)]
+            errs = np.array([np.max(np.abs(s[:2] - r[:2])) for s, r in zip(sols, ref)])
+            err = float(np.max(errs))  # NaN when some solve failed: reported, not hidden
             sub = range(min(count, 10))
             t = _median_time(lambda: [fn(*_rows(qp, i)) for i in sub], repeat=5) / len(sub)
             row[name] = (t * 1e6, err)
         out[str(k)] = row
     return out
+
+
+def _as_solution(z: Any, n: int) -> Array:
+    """A peer's solution as a vector; a failed solve (None) becomes NaN, which the error maximum reports."""
+    arr = None if z is None else np.asarray(z, dtype=object)
+    if arr is None or arr.size != n or any(v is None for v in arr.ravel()):
+        return np.full(n, np.nan)
+    return arr.astype(float).reshape(n)
 
 
 def _observation(obs: Any, i: int) -> Observation:
@@ -259,7 +260,8 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
 
 def format_report(res: dict[str, Any]) -> str:
     lines = [f"JIT warm-up (first call; cached on disk afterwards): {res['warmup_s']:.2f} s", "",
-             "Per-agent solve of Eq. 20 (adaptive, paper formulation), median µs [max |Δu| vs clarabel at 1e-12]:"]
+             "Per-agent solve of Eq. 20 (paper formulation, with its auxiliary rows), median µs "
+             "[max |Δu| vs clarabel at 1e-12]:"]
     ks = list(res["per_agent_us"])
     names = list(res["per_agent_us"][ks[0]])
     base = {k: res["per_agent_us"][k]["deadlock-cbf batched kernel"][0] for k in ks}
@@ -270,7 +272,8 @@ def format_report(res: dict[str, Any]) -> str:
         for k in ks:
             v = res["per_agent_us"][k][name]
             cells.append("skipped (not installed)" if v is None else
-                         f"{v[0]:.1f} µs ({v[0] / base[k]:.0f}×) [{v[1]:.1e}]")
+                         f"{v[0]:.1f} µs ({v[0] / base[k]:.0f}×) [{v[1]:.1e}]" if np.isfinite(v[1]) else
+                         f"{v[0]:.1f} µs ({v[0] / base[k]:.0f}×) [some solves failed]")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     sv = res["step_vs_loops_ms"]
     ours = sv["deadlock-cbf batched step"]
