@@ -25,6 +25,7 @@ from .controller import Controller
 from .observation import Observation
 from .params import preset
 from .qp import QPBatch
+from .rotation import rot2
 from .scenarios import Scenario
 from .sensing import observe
 from .simulator import initial_state, step
@@ -62,7 +63,7 @@ def _instances(k: int, count: int, seed: int = 0, method: str = "deadlock-resolu
     x = np.array(pts)
     n = x.shape[0]
     goal = x + rng.normal(0, 10, x.shape)
-    Q = np.stack([np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]) for t in rng.uniform(0, 1, n)])
+    Q = rot2(rng.uniform(0.0, 1.0, n))
     u_last = rng.normal(0, 2, x.shape)
     p = preset("paper").replace(psi_width=30.0, sensing_radius=reach + 0.5)
     ctl = Controller(method, p)
@@ -142,9 +143,11 @@ def _cvxpy_route() -> Callable[[Array, Array, Array, Array], Array]:
 
 
 def _reference(H: Array, f: Array, A: Array, b: Array) -> Array:
-    from .solvers import _clarabel
+    """The tight reference solution (NaN where the QP is infeasible: no route has a command to compare there)."""
+    from .solvers import OPTIMAL, _clarabel
 
-    return _clarabel(H, f, A, b)[0]
+    z, _, status = _clarabel(H, f, A, b)
+    return z if status == OPTIMAL else np.full(H.shape, np.nan)
 
 
 def _rows(qp: QPBatch, i: int) -> tuple[Array, Array, Array, Array]:
@@ -161,10 +164,12 @@ def per_agent(ks: tuple[int, ...] = (3, 11, 49), count: int = 40) -> dict[str, A
         ref = np.array([_reference(*_rows(qp, i)) for i in range(count)])
         row: dict[str, Any] = {}
         fast = ctl.command_batch(obs, validate=False)
+        valid = np.isfinite(ref[:, 0]) & ~fast.fallback  # a solvable QP, no Remark-3 fallback
         row["deadlock-cbf batched kernel"] = (
             _median_time(lambda: ctl.command_batch(obs, validate=False)) / count * 1e6,
-            float(np.nanmax(np.abs(fast.u - ref[:, :2]))),
+            float(np.max(np.abs(fast.u[valid] - ref[valid, :2]), initial=0.0)),
         )
+        row["instances compared (solvable, no fallback)"] = (float(valid.sum()), float(count))
         o = _observation(obs, 0)
         cmd = ctl.command(o)
         row["deadlock-cbf Controller.command"] = (_median_time(lambda: ctl.command(o), number=20) * 1e6,
@@ -174,8 +179,8 @@ def per_agent(ks: tuple[int, ...] = (3, 11, 49), count: int = 40) -> dict[str, A
                 row[name] = None
                 continue
             sols = [_as_solution(fn(*_rows(qp, i)), qp.H.shape[1]) for i in range(count)]
-            errs = np.array([np.max(np.abs(s[:2] - r[:2])) for s, r in zip(sols, ref)])
-            err = float(np.max(errs))  # NaN when some solve failed: reported, not hidden
+            errs = np.array([np.max(np.abs(s[:2] - r[:2])) for s, r, ok in zip(sols, ref, valid) if ok])
+            err = float(np.max(errs, initial=0.0))  # NaN when some solve failed: reported, not hidden
             sub = range(min(count, 10))
             t = _median_time(lambda: [fn(*_rows(qp, i)) for i in sub], repeat=5) / len(sub)
             row[name] = (t * 1e6, err)
@@ -263,7 +268,7 @@ def format_report(res: dict[str, Any]) -> str:
              "Per-agent solve of Eq. 20 (paper formulation, with its auxiliary rows), median µs "
              "[max |Δu| vs clarabel at 1e-12]:"]
     ks = list(res["per_agent_us"])
-    names = list(res["per_agent_us"][ks[0]])
+    names = [n for n in res["per_agent_us"][ks[0]] if not n.startswith("instances")]
     base = {k: res["per_agent_us"][k]["deadlock-cbf batched kernel"][0] for k in ks}
     lines.append("| route | " + " | ".join(f"{k} neighbours" for k in ks) + " |")
     lines.append("|---" * (len(ks) + 1) + "|")
@@ -275,6 +280,9 @@ def format_report(res: dict[str, Any]) -> str:
                          f"{v[0]:.1f} µs ({v[0] / base[k]:.0f}×) [{v[1]:.1e}]" if np.isfinite(v[1]) else
                          f"{v[0]:.1f} µs ({v[0] / base[k]:.0f}×) [some solves failed]")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    counts = [res["per_agent_us"][k]["instances compared (solvable, no fallback)"] for k in ks]
+    lines.append("| accuracy compared on (solvable, no fallback) | "
+                 + " | ".join(f"{int(c[0])} of {int(c[1])} instances" for c in counts) + " |")
     sv = res["step_vs_loops_ms"]
     ours = sv["deadlock-cbf batched step"]
     lines += ["", "Whole adaptive step, default formulation (ms; peers: NumPy rows + a per-agent solve loop):",
