@@ -298,6 +298,30 @@ def _batch_serial(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, ma
 PARALLEL_MIN = 256
 
 
+@njit(cache=True)
+def active_rows(A: np.ndarray, b: np.ndarray, mask: np.ndarray, z: np.ndarray, ok: np.ndarray, tol: float
+                ) -> np.ndarray:
+    """Present, nonzero rows that hold with equality: (b − a·z)/‖a‖ ≤ tol (1 + |b|/‖a‖), for QPs where ``ok``."""
+    n_qp, m, n = A.shape
+    out = np.zeros((n_qp, m), dtype=np.bool_)
+    for i in range(n_qp):
+        if not ok[i]:
+            continue
+        for j in range(m):
+            if not mask[i, j]:
+                continue
+            nrm = 0.0
+            s = 0.0
+            for a in range(n):
+                nrm += A[i, j, a] * A[i, j, a]
+                s += A[i, j, a] * z[i, a]
+            if nrm <= 0.0:
+                continue
+            nrm = np.sqrt(nrm)
+            out[i, j] = (b[i, j] - s) / nrm <= tol * (1.0 + abs(b[i, j]) / nrm)
+    return out
+
+
 def solve_qp_batch(
     H: NDArray[np.float64], f: NDArray[np.float64], A: NDArray[np.float64], b: NDArray[np.float64],
     mask: NDArray[np.bool_],

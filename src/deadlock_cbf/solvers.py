@@ -138,10 +138,9 @@ def solution_from(qp: QPBatch, z: Array, lam: Array, status: NDArray[np.int_]) -
         again = solve_batch(sub, "daqp")
         z, lam, status = z.copy(), lam.copy(), status.copy()
         z[failed], lam[failed], status[failed] = again.z, again.lam, again.status
-    norms = np.linalg.norm(qp.A, axis=2)
-    resid = (qp.b - np.einsum("nmv,nv->nm", qp.A, np.nan_to_num(z))) / np.where(norms > 0, norms, 1.0)
-    bs = np.abs(qp.b) / np.where(norms > 0, norms, 1.0)
-    active = qp.mask & (norms > 0) & (resid <= _ACTIVE_TOL * (1.0 + bs)) & (status == OPTIMAL)[:, None]
+    from .batched import active_rows
+
+    active = active_rows(qp.A, qp.b, qp.mask, np.ascontiguousarray(z), status == OPTIMAL, _ACTIVE_TOL)
     return QPSolution(z=z, lam=lam, status=status.astype(int), active=active)
 
 
