@@ -142,7 +142,9 @@ class Controller:
 
     def command(self, obs: Observation) -> Command:
         """The command of one agent from its own :class:`Observation` (the deployment path)."""
-        return self.command_batch(ObservationBatch.from_observations([obs]))[0]
+        if not isinstance(obs, Observation):
+            raise InvalidInputError(f"command() takes an Observation. Got: {type(obs).__name__}")
+        return self.command_batch(ObservationBatch.single(obs), validate=False)[0]  # validated on construction
 
     def command_batch(self, obs: ObservationBatch, validate: bool = True) -> CommandBatch:
         """Commands of N agents, each from its own observation (row ``i`` of ``obs``)."""

@@ -168,6 +168,25 @@ class ObservationBatch:
         _check_radius("other_radius", np.where(self.mask, self.other_radius, 1.0))
 
     @classmethod
+    def single(cls, o: Observation) -> ObservationBatch:
+        """A batch of one agent (N = 1), without copying loops: the per-robot path."""
+        nx, ox = np.asarray(o.neighbor_x), np.asarray(o.obstacle_x)  # arrays after Observation.__post_init__
+        kn, km = nx.shape[0], ox.shape[0]
+        d = o.x.shape[0]
+        risk = np.full(kn + km, np.nan)
+        if o.neighbor_risk is not None:
+            risk[:kn] = o.neighbor_risk
+        static = np.zeros(kn + km, dtype=bool)
+        static[kn:] = True
+        return cls(
+            x=o.x[None], goal=np.asarray(o.goal)[None], radius=np.array([o.radius]), Q=np.asarray(o.Q)[None],
+            u_last=np.asarray(o.u_last)[None], other_x=np.concatenate([nx, ox])[None],
+            other_radius=np.concatenate([np.asarray(o.neighbor_radius), np.asarray(o.obstacle_radius)])[None],
+            other_u=np.concatenate([np.asarray(o.neighbor_u), np.zeros((km, d))])[None], other_risk=risk[None],
+            other_static=static[None], mask=np.ones((1, kn + km), dtype=bool),
+        )
+
+    @classmethod
     def from_observations(cls, observations: Sequence[Observation]) -> ObservationBatch:
         """Stack single-agent observations (all of one dimension) into a padded batch."""
         if not observations:
