@@ -176,9 +176,9 @@ def reproduce(
         summary["presets"][p] = {"params": preset(p).to_dict(), "fig1": fig1,
                                  "fig4": {m: {str(n): v for n, v in rows.items()} for m, rows in fig4.items()},
                                  "robot": robot, "claims": _claims(fig1, fig4)}
-    _figures(plotting, out, swaps, robots, {p: {m: {n: (v["mean"], v["min"], v["max"]) for n, v in
-                                                    {n: _agg(circles[p][m][n]) for n in ns}.items()}
-                                                for m in METHODS} for p in PRESETS})
+    fig4_rows = {p: {m: {int(n): (v["mean"], v["min"], v["max"]) for n, v in summary["presets"][p]["fig4"][m].items()}
+                     for m in METHODS} for p in PRESETS}
+    _figures(plotting, out, swaps, robots, fig4_rows)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "summary.md").write_text(summary_markdown(summary))
     return summary
@@ -196,12 +196,12 @@ def _agg(rows: list[dict[str, Any]]) -> dict[str, Any]:
 def _figures(plotting: Any, out: Path, swaps: dict[str, dict[str, Trajectory]],
              robots: dict[str, dict[str, Trajectory]], fig4: dict[str, Any]) -> None:
     plt = plotting.plt
-    specs: list[tuple[str, Callable[[Any, str], None], tuple[int, int]]] = [
-        ("fig1a_distance.png", lambda ax, p: plotting.plot_distance(swaps[p], ax=ax), (1, 1)),
-        ("fig1b_zeta.png", lambda ax, p: plotting.plot_zeta(swaps[p]["adaptive"], ax=ax, steps=300), (1, 1)),
-        ("fig4_final_distance.png", lambda ax, p: plotting.plot_final_distance(fig4[p], ax=ax), (1, 1)),
+    specs: list[tuple[str, Callable[[Any, str], None]]] = [
+        ("fig1a_distance.png", lambda ax, p: plotting.plot_distance(swaps[p], ax=ax)),
+        ("fig1b_zeta.png", lambda ax, p: plotting.plot_zeta(swaps[p]["adaptive"], ax=ax, steps=300)),
+        ("fig4_final_distance.png", lambda ax, p: plotting.plot_final_distance(fig4[p], ax=ax)),
     ]
-    for name, draw, _ in specs:
+    for name, draw in specs:
         fig, axes = plt.subplots(1, len(PRESETS), figsize=(6 * len(PRESETS), 4), squeeze=False)
         for ax, p in zip(axes[0], PRESETS):
             draw(ax, p)
