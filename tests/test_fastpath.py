@@ -59,3 +59,19 @@ def test_fast_commands_equal_reference_commands(preset_name, seed, n, d, variant
         np.testing.assert_allclose(fast.u, ref.u, atol=1e-6)
         np.testing.assert_allclose(fast.omega, ref.omega, atol=1e-6)
         np.testing.assert_allclose(fast.zeta, ref.zeta, atol=1e-12)
+
+
+def test_stacked_observations_equal_world_observation():
+    """ObservationBatch.from_observations (robots' own observations stacked) gives the simulator's commands."""
+    from deadlock_cbf import Observation, ObservationBatch
+
+    rng = np.random.default_rng(4)
+    x, g, r, Q, u = random_world(rng, 5, 2)
+    ctl = Controller("adaptive")
+    world = ctl.command_batch(observe(x, g, r, Q, u))
+    obs = [Observation(x=x[i], goal=g[i], radius=r[i], Q=Q[i], u_last=u[i], neighbor_x=np.delete(x, i, 0),
+                       neighbor_radius=np.delete(r, i), neighbor_u=np.delete(u, i, 0)) for i in range(5)]
+    stacked = ctl.command_batch(ObservationBatch.from_observations(obs))
+    np.testing.assert_allclose(stacked.u, world.u, atol=1e-12)
+    for i, o in enumerate(obs):
+        np.testing.assert_allclose(ctl.command(o).u, world.u[i], atol=1e-12)

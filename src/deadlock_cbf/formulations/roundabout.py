@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.special import expit
 
-from ..certificates.base import CLFTerms
+from ..certificates.base import BarrierTerms, CLFTerms
 from ..qp import QPBatch, build_qp
 from ..rotation import hat, rot2
 from .base import Array, Extras
@@ -86,14 +86,15 @@ def _scaled(t: CLFTerms, s: Array) -> CLFTerms:
 class RoundaboutFormulation:
     """The deadlock-free default formulation (module docstring; docs/formulation.md)."""
 
-    def _risk(self, ctl: Controller, obs: ObservationBatch) -> tuple[Array, Array, Array]:
+    def _risk(self, ctl: Controller, obs: ObservationBatch) -> tuple[Array, Array, BarrierTerms]:
+        """Risk R_i (N,), h_ij/(r_i + r_j)² (N, K) and the barrier terms they came from."""
         p = ctl.params
         rs2 = (obs.radius[:, None] + obs.other_radius) ** 2
         bar = ctl.barrier.evaluate(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
         hdot = np.einsum("nkd,nkd->nk", bar.grad, obs.u_last[:, None, :] - ctl.others_u(obs))
         term = np.where(obs.mask, -(hdot + p.alpha * bar.h) / rs2, -np.inf)
         risk = term.max(axis=1, initial=-np.inf)
-        return risk, bar.h / rs2, np.asarray(bar.h)
+        return risk, bar.h / rs2, bar
 
     def risk(self, ctl: Controller, obs: ObservationBatch) -> Array:
         return self._risk(ctl, obs)[0]
@@ -101,7 +102,7 @@ class RoundaboutFormulation:
     def build(self, ctl: Controller, obs: ObservationBatch) -> tuple[QPBatch, Extras]:
         p = ctl.params
         n, d = obs.x.shape
-        risk, h_scaled, _ = self._risk(ctl, obs)
+        risk, h_scaled, bar = self._risk(ctl, obs)
         sensed = obs.mask.any(axis=1)
         gate = 1.0 - np.exp(-np.sum((obs.x - obs.goal) ** 2, axis=1) / (p.goal_gate * obs.radius) ** 2)
         w = np.where(obs.mask, np.exp(-np.maximum(h_scaled, 0.0)), 0.0)
@@ -136,7 +137,6 @@ class RoundaboutFormulation:
         if ctl.method == "clf-cbf":
             clf = clf._replace(dVq_domega=np.zeros_like(clf.dVq_domega))
 
-        bar = ctl.barrier.evaluate(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
         weight = ctl.weights(obs, risk)
         k_rot = clf.dVq_domega.shape[1]
         nv = d + k_rot + 1
