@@ -5,98 +5,167 @@ y = H^{1/2} z + H^{-1/2} f:
 
     min ½‖y‖²  s.t.  M y ≤ c,   M = A H^{-1/2},  c = b + A H^{-1} f        (rows scaled to unit norm)
 
-and solved exactly by Lawson & Hanson's reduction of least-distance programming to non-negative least squares
-(Solving Least Squares Problems, 1974, ch. 23): with E = [−Mᵀ; −cᵀ] and e = (0, …, 0, 1), the NNLS solution
-u ≥ 0 of min ‖E u − e‖ gives the residual r = E u − e, y = −r₁..ₙ / rₙ₊₁ and the multipliers λ = u / (−rₙ₊₁);
-‖r‖ = 0 means infeasible.  A final Newton step on the identified active set polishes y and λ to round-off.
-The QPs are independent (decentralized): the batch only shares the call, split over threads with ``prange``.
+and solved exactly by the dual active-set method of Goldfarb & Idnani (Math. Programming 27, 1983) specialised
+to an identity Hessian: start at the unconstrained minimum y = 0, add the most violated row, and step along the
+part of its normal orthogonal to the active normals (kept as an orthonormal basis Q and triangle R with
+N_A = Q R), dropping an active row whenever its multiplier would turn negative.  Every iterate keeps y = −M_Aᵀλ_A
+with λ_A ≥ 0, so the method ends at the KKT point after about as many iterations as there are active rows; a
+row whose normal is a non-positive combination of the active ones proves the QP infeasible.
+
+Each thread owns one workspace for all the QPs it solves, so the kernel allocates nothing per QP.  The QPs are
+independent (decentralized): the batch only shares the call, split over threads with ``prange``.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-__all__ = ["solve_qp_batch"]
+__all__ = ["solve_qp_batch", "active_rows", "workspace", "solve_one", "PARALLEL_MIN", "chunks"]
 
 _OPT, _INFEAS, _FAIL = 0, 1, 2
 
+#: violation tolerance of a unit-norm row, relative to 1 + |c_j|
+_FEAS_TOL = 1e-11
+#: ‖z‖² below this: the entering normal depends linearly on the active ones (unit-norm rows)
+_DEP_TOL = 1e-20
 
-@njit(cache=True, fastmath=False)
-def _lstsq_cols(E: np.ndarray, cols: np.ndarray, k: int, rhs: np.ndarray, out: np.ndarray,
-                Qb: np.ndarray, R: np.ndarray) -> bool:
-    """Least squares min ‖E[:, cols[:k]] z − rhs‖ by modified Gram–Schmidt; z into out[:k]."""
-    p = E.shape[0]
+#: below this many QPs the threads cost more than they save
+PARALLEL_MIN = 256
+
+
+def chunks(n_qp: int) -> int:
+    """How many pieces to split n_qp QPs into for the threads (each piece gets one workspace)."""
+    return max(1, min(n_qp, 4 * numba.get_num_threads()))
+
+
+@njit(cache=True)
+def workspace(m: int, n: int) -> tuple:
+    """Scratch arrays for :func:`solve_one` on QPs with at most m rows and n variables."""
+    return (np.empty((m, n)), np.empty(m), np.empty(m), np.empty(m, dtype=np.int64),
+            np.empty((n, n)), np.empty((n + 1, n + 1)), np.empty(n + 1), np.empty(n + 1, dtype=np.int64),
+            np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1))
+
+
+@njit(cache=True)
+def _basis(M: np.ndarray, act: np.ndarray, k: int, n: int, Qb: np.ndarray, R: np.ndarray) -> None:
+    """Q R of the active normals −M[act[:k]] (columns) by modified Gram–Schmidt, reorthogonalised once."""
     for a in range(k):
-        for r in range(p):
-            Qb[r, a] = E[r, cols[a]]
-    for a in range(k):
+        for q in range(n):
+            Qb[q, a] = -M[act[a], q]
         for b in range(a):
-            s = 0.0
-            for r in range(p):
-                s += Qb[r, b] * Qb[r, a]
-            R[b, a] = s
-            for r in range(p):
-                Qb[r, a] -= s * Qb[r, b]
+            R[b, a] = 0.0
+        for _twice in range(2):
+            for b in range(a):
+                s = 0.0
+                for q in range(n):
+                    s += Qb[q, b] * Qb[q, a]
+                R[b, a] += s
+                for q in range(n):
+                    Qb[q, a] -= s * Qb[q, b]
         nrm = 0.0
-        for r in range(p):
-            nrm += Qb[r, a] * Qb[r, a]
+        for q in range(n):
+            nrm += Qb[q, a] * Qb[q, a]
         nrm = np.sqrt(nrm)
-        if nrm < 1e-13:
-            return False
         R[a, a] = nrm
-        for r in range(p):
-            Qb[r, a] /= nrm
-    for a in range(k - 1, -1, -1):
-        s = 0.0
-        for r in range(p):
-            s += Qb[r, a] * rhs[r]
-        for b in range(a + 1, k):
-            s -= R[a, b] * out[b]
-        out[a] = s / R[a, a]
-    return True
+        for q in range(n):
+            Qb[q, a] /= nrm
 
 
-@njit(cache=True, fastmath=False)
-def _solve_small(G: np.ndarray, rhs: np.ndarray, k: int) -> bool:
-    """Solve G[:k,:k] x = rhs[:k] in place (Gaussian elimination with partial pivoting); x into rhs."""
-    for col in range(k):
-        piv = col
-        for r in range(col + 1, k):
-            if abs(G[r, col]) > abs(G[piv, col]):
-                piv = r
-        if abs(G[piv, col]) < 1e-14:
-            return False
-        if piv != col:
-            for c in range(k):
-                G[col, c], G[piv, c] = G[piv, c], G[col, c]
-            rhs[col], rhs[piv] = rhs[piv], rhs[col]
-        for r in range(col + 1, k):
-            fac = G[r, col] / G[col, col]
-            for c in range(col, k):
-                G[r, c] -= fac * G[col, c]
-            rhs[r] -= fac * rhs[col]
-    for r in range(k - 1, -1, -1):
-        s = rhs[r]
-        for c in range(r + 1, k):
-            s -= G[r, c] * rhs[c]
-        rhs[r] = s / G[r, r]
-    return True
+@njit(cache=True)
+def _ldp(M: np.ndarray, c: np.ndarray, cnt: int, n: int, ws: tuple) -> tuple[int, int]:
+    """min ½‖y‖² s.t. M[:cnt] y ≤ c[:cnt] (unit rows); y into ws[8], active rows / λ into ws[7] / ws[6]."""
+    Qb, R, lam, act, y, zd, w, r = ws[4], ws[5], ws[6], ws[7], ws[8], ws[9], ws[10], ws[11]
+    for q in range(n):
+        y[q] = 0.0
+    k = 0
+    it = 0
+    max_it = 4 * (cnt + n) + 20
+    while True:
+        p = -1
+        worst = 0.0
+        for j in range(cnt):
+            s = -c[j]
+            for q in range(n):
+                s += M[j, q] * y[q]
+            if s > _FEAS_TOL * (1.0 + abs(c[j])) and s > worst:
+                worst = s
+                p = j
+        if p < 0:
+            return _OPT, k
+        sp = -worst  # slack of the entering row in the ≥ form −M_p y ≥ −c_p  (negative)
+        lp = 0.0
+        while True:
+            it += 1
+            if it > max_it:
+                return _FAIL, k
+            # w = Qᵀ n_p, z = n_p − Q w (twice, for orthogonality), r = R⁻¹ w
+            for q in range(n):
+                zd[q] = -M[p, q]
+            for a in range(k):
+                w[a] = 0.0
+            for _twice in range(2):
+                for a in range(k):
+                    s = 0.0
+                    for q in range(n):
+                        s += Qb[q, a] * zd[q]
+                    w[a] += s
+                    for q in range(n):
+                        zd[q] -= s * Qb[q, a]
+            zz = 0.0
+            for q in range(n):
+                zz += zd[q] * zd[q]
+            for a in range(k - 1, -1, -1):
+                s = w[a]
+                for b in range(a + 1, k):
+                    s -= R[a, b] * r[b]
+                r[a] = s / R[a, a]
+            t1 = np.inf
+            drop = -1
+            for a in range(k):
+                if r[a] > 0.0 and lam[a] / r[a] < t1:
+                    t1 = lam[a] / r[a]
+                    drop = a
+            full = zz > _DEP_TOL
+            t2 = -sp / zz if full else np.inf
+            t = min(t1, t2)
+            if t == np.inf:
+                return _INFEAS, k
+            if full:
+                for q in range(n):
+                    y[q] += t * zd[q]
+                sp += t * zz
+            for a in range(k):
+                lam[a] -= t * r[a]
+            lp += t
+            if full and t2 <= t1:  # full step: the entering row becomes active
+                nrm = np.sqrt(zz)
+                for a in range(k):
+                    R[a, k] = w[a]
+                R[k, k] = nrm
+                for q in range(n):
+                    Qb[q, k] = zd[q] / nrm
+                act[k] = p
+                lam[k] = lp
+                k += 1
+                break
+            # partial step: the row `drop` leaves the active set
+            for a in range(drop, k - 1):
+                act[a] = act[a + 1]
+                lam[a] = lam[a + 1]
+            k -= 1
+            _basis(M, act, k, n, Qb, R)
 
 
-@njit(cache=True, fastmath=False)
-def _one(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: np.ndarray,
-         z_out: np.ndarray, lam_out: np.ndarray) -> int:
+@njit(cache=True)
+def solve_one(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: np.ndarray,
+              z_out: np.ndarray, lam_out: np.ndarray, ws: tuple) -> int:
+    """One QP: z into z_out (n,), multipliers of the original rows into lam_out (m,); returns the status."""
     m, n = A.shape
-    p = n + 1
-    rows = np.empty(m, dtype=np.int64)
-    M = np.empty((m, n))
-    c = np.empty(m)
-    scale = np.empty(m)
-    sq = np.sqrt(H)
+    M, c, scale, rows = ws[0], ws[1], ws[2], ws[3]
     cnt = 0
-    any_violated = False
     for j in range(m):
         lam_out[j] = 0.0
         if not mask[j]:
@@ -104,7 +173,7 @@ def _one(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: np.nd
         nrm = 0.0
         cj = b[j]
         for a in range(n):
-            g = A[j, a] / sq[a]
+            g = A[j, a] / np.sqrt(H[a])
             M[cnt, a] = g
             nrm += g * g
             cj += A[j, a] * f[a] / H[a]
@@ -120,182 +189,44 @@ def _one(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: np.nd
         c[cnt] = cj / nrm
         scale[cnt] = 1.0 / nrm
         rows[cnt] = j
-        if c[cnt] < 0.0:
-            any_violated = True
         cnt += 1
-    y = np.zeros(n)
-    lam = np.zeros(cnt)
-    if any_violated:
-        # NNLS on E = [−Mᵀ; −cᵀ] with unit-norm columns
-        E = np.empty((p, cnt))
-        cs = np.empty(cnt)
-        for j in range(cnt):
-            cs[j] = 1.0 / np.sqrt(1.0 + c[j] * c[j])
-            for a in range(n):
-                E[a, j] = -M[j, a] * cs[j]
-            E[n, j] = -c[j] * cs[j]
-        e = np.zeros(p)
-        e[n] = 1.0
-        u = np.zeros(cnt)
-        passive = np.zeros(cnt, dtype=np.bool_)
-        cols = np.empty(p + 1, dtype=np.int64)
-        zP = np.empty(p + 1)
-        Qb = np.empty((p, p + 1))
-        R = np.empty((p + 1, p + 1))
-        resid = -e  # r = E u − e at u = 0
-        blocked = np.zeros(cnt, dtype=np.bool_)
-        tol = 1e-12
-        for _outer in range(3 * cnt + 10):
-            t = -1
-            best = 0.0
-            rho = -resid[n]  # w_j = cs_j ρ (M_j y − c_j): test the violation in y-space, not w itself
-            for j in range(cnt):
-                if passive[j] or blocked[j]:
-                    continue
-                w = 0.0
-                for r in range(p):
-                    w -= E[r, j] * resid[r]
-                viol = w / (cs[j] * rho) if rho > 1e-300 else w
-                if viol > 1e-11 * (1.0 + abs(c[j])) and w > best:
-                    best = w
-                    t = j
-            if t < 0:
-                break
-            passive[t] = True
-            first = True
-            ok = True
-            for _inner in range(3 * cnt + 10):
-                k = 0
-                for j in range(cnt):
-                    if passive[j]:
-                        if k >= p:
-                            ok = False
-                            break
-                        cols[k] = j
-                        k += 1
-                if not ok or not _lstsq_cols(E, cols, k, e, zP, Qb, R):
-                    ok = False
-                    break
-                allpos = True
-                for a in range(k):
-                    if zP[a] <= 0.0:
-                        allpos = False
-                if allpos:
-                    for a in range(k):
-                        u[cols[a]] = zP[a]
-                    break
-                if first:
-                    # the entering column must get a positive weight; if round-off denies it, skip it
-                    tpos = True
-                    for a in range(k):
-                        if cols[a] == t and zP[a] <= 0.0:
-                            tpos = False
-                    if tpos is False:
-                        passive[t] = False
-                        blocked[t] = True
-                        break
-                first = False
-                alpha = 2.0
-                for a in range(k):
-                    j = cols[a]
-                    if zP[a] <= 0.0:
-                        den = u[j] - zP[a]
-                        if den > 0.0:
-                            ratio = u[j] / den
-                            if ratio < alpha:
-                                alpha = ratio
-                if alpha > 1.0:
-                    alpha = 0.0
-                for a in range(k):
-                    j = cols[a]
-                    u[j] += alpha * (zP[a] - u[j])
-                    if u[j] <= tol:
-                        u[j] = 0.0
-                        passive[j] = False
-            if not ok:
-                break
-            for r in range(p):
-                s = -e[r]
-                for j in range(cnt):
-                    if passive[j]:
-                        s += E[r, j] * u[j]
-                resid[r] = s
-            for j in range(cnt):
-                blocked[j] = False
-        rn = 0.0
-        for r in range(p):
-            rn += resid[r] * resid[r]
-        if rn < 1e-20 or -resid[n] <= 1e-14:
+    status, k = _ldp(M, c, cnt, n, ws)
+    if status != _OPT:
+        for a in range(n):
+            z_out[a] = np.nan
+        return status
+    lam, act, y = ws[6], ws[7], ws[8]
+    for j in range(cnt):  # primal feasibility, as a guard against round-off
+        s = 0.0
+        for q in range(n):
+            s += M[j, q] * y[q]
+        if s - c[j] > 1e-7 * (1.0 + abs(c[j])):
             for a in range(n):
                 z_out[a] = np.nan
-            return _INFEAS
-        rho = -resid[n]
-        for a in range(n):
-            y[a] = resid[a] / rho
-        for j in range(cnt):
-            lam[j] = u[j] * cs[j] / rho
-        # Newton polish on the active set: M_A y = c_A, y = −M_Aᵀ λ_A
-        act = np.empty(cnt, dtype=np.int64)
-        na = 0
-        for j in range(cnt):
-            if lam[j] > 0.0:
-                act[na] = j
-                na += 1
-        if 0 < na <= n:
-            G = np.empty((na, na))
-            rhs = np.empty(na)
-            for a in range(na):
-                rhs[a] = -c[act[a]]
-                for bb in range(na):
-                    s = 0.0
-                    for q in range(n):
-                        s += M[act[a], q] * M[act[bb], q]
-                    G[a, bb] = s
-            if _solve_small(G, rhs, na):
-                good = True
-                for a in range(na):
-                    if rhs[a] < 0.0:
-                        good = False
-                if good:
-                    for q in range(n):
-                        s = 0.0
-                        for a in range(na):
-                            s -= M[act[a], q] * rhs[a]
-                        y[q] = s
-                    for a in range(na):
-                        lam[act[a]] = rhs[a]
-        # verify primal feasibility
-        for j in range(cnt):
-            s = 0.0
-            for q in range(n):
-                s += M[j, q] * y[q]
-            if s - c[j] > 1e-7 * (1.0 + abs(c[j])):
-                for a in range(n):
-                    z_out[a] = np.nan
-                return _FAIL
+            return _FAIL
     for a in range(n):
-        z_out[a] = y[a] / sq[a] - f[a] / H[a]
-    for j in range(cnt):
-        lam_out[rows[j]] = lam[j] * scale[j]
+        z_out[a] = y[a] / np.sqrt(H[a]) - f[a] / H[a]
+    for a in range(k):
+        lam_out[rows[act[a]]] = max(lam[a], 0.0) * scale[act[a]]
     return _OPT
 
 
 @njit(cache=True, parallel=True)
 def _batch_parallel(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: np.ndarray,
-                    z: np.ndarray, lam: np.ndarray, status: np.ndarray) -> None:
-    for i in prange(A.shape[0]):
-        status[i] = _one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i])
+                    z: np.ndarray, lam: np.ndarray, status: np.ndarray, chunks: int) -> None:
+    n_qp, m, n = A.shape
+    for ch in prange(chunks):
+        ws = workspace(m, n)
+        for i in range(ch * n_qp // chunks, (ch + 1) * n_qp // chunks):
+            status[i] = solve_one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i], ws)
 
 
 @njit(cache=True)
 def _batch_serial(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: np.ndarray,
                   z: np.ndarray, lam: np.ndarray, status: np.ndarray) -> None:
+    ws = workspace(A.shape[1], A.shape[2])
     for i in range(A.shape[0]):
-        status[i] = _one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i])
-
-
-#: below this many QPs the threads cost more than they save
-PARALLEL_MIN = 256
+        status[i] = solve_one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i], ws)
 
 
 @njit(cache=True)
@@ -331,7 +262,10 @@ def solve_qp_batch(
     z = np.empty((n_qp, n))
     lam = np.empty((n_qp, m))
     status = np.empty(n_qp, dtype=np.int64)
-    kernel = _batch_parallel if n_qp >= PARALLEL_MIN else _batch_serial
-    kernel(np.ascontiguousarray(H), np.ascontiguousarray(f), np.ascontiguousarray(A), np.ascontiguousarray(b),
-           np.ascontiguousarray(mask), z, lam, status)
+    args = (np.ascontiguousarray(H), np.ascontiguousarray(f), np.ascontiguousarray(A), np.ascontiguousarray(b),
+            np.ascontiguousarray(mask), z, lam, status)
+    if n_qp >= PARALLEL_MIN:
+        _batch_parallel(*args, chunks(n_qp))
+    else:
+        _batch_serial(*args)
     return z, lam, status

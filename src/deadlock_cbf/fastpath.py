@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit, prange
 
-from .batched import PARALLEL_MIN, _one
+from .batched import PARALLEL_MIN, chunks, solve_one, workspace
 from .formulations.base import Extras
 from .formulations.paper import D_TOL
 from .qp import QPBatch, RowLayout
@@ -302,20 +302,24 @@ def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, c
 
 @njit(cache=True, parallel=True)
 def _kernel_parallel(x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ub,
-                     A, b, mask, H, f, zeta, risk, degen, axis, z, lam, status):
-    for i in prange(x.shape[0]):
-        _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ub,
-               A, b, mask, H, f, zeta, risk, degen, axis)
-        status[i] = _one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i])
+                     A, b, mask, H, f, zeta, risk, degen, axis, z, lam, status, chunks):
+    n = x.shape[0]
+    for ch in prange(chunks):
+        ws = workspace(A.shape[1], A.shape[2])
+        for i in range(ch * n // chunks, (ch + 1) * n // chunks):
+            _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ub,
+                   A, b, mask, H, f, zeta, risk, degen, axis)
+            status[i] = solve_one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i], ws)
 
 
 @njit(cache=True)
 def _kernel_serial(x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ub,
                    A, b, mask, H, f, zeta, risk, degen, axis, z, lam, status):
+    ws = workspace(A.shape[1], A.shape[2])
     for i in range(x.shape[0]):
         _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ub,
                A, b, mask, H, f, zeta, risk, degen, axis)
-        status[i] = _one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i])
+        status[i] = solve_one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i], ws)
 
 
 def supported(ctl: Controller, d: int) -> bool:
@@ -351,11 +355,14 @@ def build_and_solve(ctl: Controller, obs: ObservationBatch):
     axis = np.zeros((n, 3))
     z, lam = np.empty((n, nv)), np.empty((n, m))
     status = np.empty(n, dtype=np.int64)
-    kernel = _kernel_parallel if n >= PARALLEL_MIN else _kernel_serial
     c_ = np.ascontiguousarray
-    kernel(c_(obs.x), c_(obs.goal), c_(obs.radius), c_(obs.Q), c_(obs.u_last), c_(obs.other_x),
-           c_(obs.other_radius), c_(obs.other_u), c_(obs.other_risk), c_(obs.other_static), c_(obs.mask), center,
-           _METHOD[ctl.method], form, P, -1.0 if p.u_max is None else float(p.u_max), A, b, mask, H, f, zeta, risk,
-           degen, axis, z, lam, status)
+    args = (c_(obs.x), c_(obs.goal), c_(obs.radius), c_(obs.Q), c_(obs.u_last), c_(obs.other_x),
+            c_(obs.other_radius), c_(obs.other_u), c_(obs.other_risk), c_(obs.other_static), c_(obs.mask), center,
+            _METHOD[ctl.method], form, P, -1.0 if p.u_max is None else float(p.u_max), A, b, mask, H, f, zeta, risk,
+            degen, axis, z, lam, status)
+    if n >= PARALLEL_MIN:
+        _kernel_parallel(*args, chunks(n))
+    else:
+        _kernel_serial(*args)
     extras = Extras(zeta=zeta, risk=risk, degenerate=degen, axis=axis if (form == 1 and d == 3) else None)
     return QPBatch(H=H, f=f, A=A, b=b, mask=mask, layout=layout), z, lam, status, extras

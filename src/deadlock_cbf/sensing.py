@@ -2,33 +2,23 @@
 
 An agent j (or a static obstacle) is sensed by agent i when the nearest point of its disc is within the sensing
 radius r_s of x_i: ‖x_i − x_j‖ − r_j ≤ r_s.  With ``sensing_radius=None`` every other agent and every obstacle is
-sensed, as in the paper.  With a sensing radius, neighbours come from a k-d tree (:class:`scipy.spatial.cKDTree`),
-so the search costs O(N log N) instead of O(N²).
+sensed, as in the paper.  With a sensing radius, neighbours come from a compiled uniform-grid search
+(:mod:`deadlock_cbf.spatial`), so the search costs O(N) for a bounded density instead of O(N²).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from .observation import ObservationBatch
+from .spatial import within_reach
 
-__all__ = ["neighbour_indices", "observe"]
+__all__ = ["neighbour_indices", "observe", "sensed", "gather"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int_]
-
-
-def _pad_pairs(i: IntArray, j: IntArray, n: int) -> IntArray:
-    """Rows i of (i, j) pairs as a padded (n, K) index array (−1 padding), j ascending in each row."""
-    order = np.lexsort((j, i))
-    i, j = i[order], j[order]
-    counts = np.bincount(i, minlength=n)
-    out = np.full((n, int(counts.max(initial=0))), -1, dtype=int)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    out[i, np.arange(i.size) - starts[i]] = j
-    return out
 
 
 def neighbour_indices(
@@ -54,22 +44,68 @@ def neighbour_indices(
             idx = np.broadcast_to(np.arange(n - 1), (n, n - 1))
             return idx + (idx >= np.arange(n)[:, None])
         return np.broadcast_to(np.arange(m), (n, m)).copy()
-    reach = sensing_radius + float(prad.max())
-    if n * m <= 40_000:
-        dist = np.linalg.norm(x[:, None, :] - pts[None, :, :], axis=-1)
-        if self_search:
-            np.fill_diagonal(dist, np.inf)
-        i, j = np.nonzero(dist - prad[None, :] <= sensing_radius)
-        return _pad_pairs(i, j, n)
-    if self_search:
-        pairs = cKDTree(x).query_pairs(reach, output_type="ndarray")
-        i = np.concatenate([pairs[:, 0], pairs[:, 1]])
-        j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    else:
-        rec = cKDTree(x).sparse_distance_matrix(cKDTree(pts), reach, output_type="ndarray")
-        i, j = rec["i"].astype(int), rec["j"].astype(int)
-    keep = np.linalg.norm(x[i] - pts[j], axis=-1) - prad[j] <= sensing_radius
-    return _pad_pairs(i[keep], j[keep], n)
+    return within_reach(x, pts, prad, sensing_radius, self_search)
+
+
+@njit(cache=True)
+def _gather(x, radius, u_last, risk, nb, ox, orad, ob):
+    """The padded arrays of the others each agent senses (agents first, then obstacles); see :func:`gather`."""
+    n, d = x.shape
+    kn, ko = nb.shape[1], ob.shape[1]
+    k = kn + ko
+    other_x = np.empty((n, k, d))
+    other_radius = np.ones((n, k))
+    other_u = np.zeros((n, k, d))
+    other_risk = np.full((n, k), np.nan)
+    other_static = np.zeros((n, k), dtype=np.bool_)
+    mask = np.zeros((n, k), dtype=np.bool_)
+    for i in range(n):
+        for s in range(kn):
+            j = nb[i, s]
+            present = j >= 0
+            jj = j if present else 0  # padding repeats entry 0, masked out
+            for a in range(d):
+                other_x[i, s, a] = x[jj, a]
+            if present:
+                other_radius[i, s] = radius[j]
+                for a in range(d):
+                    other_u[i, s, a] = u_last[j, a]
+                other_risk[i, s] = risk[j]
+                mask[i, s] = True
+        for s in range(ko):
+            j = ob[i, s]
+            present = j >= 0
+            jj = j if present else 0
+            for a in range(d):
+                other_x[i, kn + s, a] = ox[jj, a]
+            if present:
+                other_radius[i, kn + s] = orad[j]
+                other_static[i, kn + s] = True
+                mask[i, kn + s] = True
+    return other_x, other_radius, other_u, other_risk, other_static, mask
+
+
+def sensed(x: Array, radius: Array, sensing_radius: float | None, obstacle_x: Array | None = None,
+           obstacle_radius: Array | None = None) -> tuple[IntArray, IntArray]:
+    """Which agents (N, K) and which obstacles (N, M') each agent senses: indices ascending, padded with −1."""
+    n, d = x.shape
+    ox = np.zeros((0, d)) if obstacle_x is None else obstacle_x
+    orad = np.zeros(0) if obstacle_radius is None else obstacle_radius
+    return neighbour_indices(x, radius, sensing_radius), neighbour_indices(x, radius, sensing_radius, ox, orad)
+
+
+def gather(x: Array, goal: Array, radius: Array, Q: Array, u_last: Array, agents: IntArray, obstacles: IntArray,
+           obstacle_x: Array | None = None, obstacle_radius: Array | None = None, risk: Array | None = None
+           ) -> ObservationBatch:
+    """The observations of N agents that sense the ``agents`` and ``obstacles`` indices of :func:`sensed`."""
+    n, d = x.shape
+    ox = np.zeros((1, d)) if obstacle_x is None or len(obstacle_x) == 0 else obstacle_x
+    orad = np.ones(1) if obstacle_radius is None or len(obstacle_radius) == 0 else obstacle_radius
+    risk_arr = np.full(n, np.nan) if risk is None else np.ascontiguousarray(risk, dtype=float)
+    c_ = np.ascontiguousarray
+    others = _gather(c_(x), c_(radius, dtype=float), c_(u_last), risk_arr, c_(agents, dtype=np.int64), c_(ox),
+                     c_(orad, dtype=float), c_(obstacles, dtype=np.int64))
+    return ObservationBatch(x, goal, radius, Q, u_last, *others)
 
 
 def observe(
@@ -91,22 +127,5 @@ def observe(
         sensing_radius: r_s, or None to sense everything.
         risk: (N,) the risks the agents broadcast (for ``responsibility="risk"``), or None.
     """
-    n, d = x.shape
-    ox = np.zeros((0, d)) if obstacle_x is None else obstacle_x
-    orad = np.zeros(0) if obstacle_radius is None else obstacle_radius
-    nb = neighbour_indices(x, radius, sensing_radius)
-    ob = neighbour_indices(x, radius, sensing_radius, ox, orad)
-    nmask, omask = nb >= 0, ob >= 0
-    nbc, obc = np.where(nmask, nb, 0), np.where(omask, ob, 0)
-    risk_arr = np.full(n, np.nan) if risk is None else risk
-    if ox.shape[0] == 0:
-        ox, orad = np.zeros((1, d)), np.ones(1)
-    return ObservationBatch(
-        x=x, goal=goal, radius=radius, Q=Q, u_last=u_last,
-        other_x=np.concatenate([x[nbc], ox[obc]], axis=1),
-        other_radius=np.concatenate([np.where(nmask, radius[nbc], 1.0), np.where(omask, orad[obc], 1.0)], axis=1),
-        other_u=np.concatenate([np.where(nmask[..., None], u_last[nbc], 0.0), np.zeros(obc.shape + (d,))], axis=1),
-        other_risk=np.concatenate([np.where(nmask, risk_arr[nbc], np.nan), np.full(obc.shape, np.nan)], axis=1),
-        other_static=np.concatenate([np.zeros_like(nmask), omask], axis=1),
-        mask=np.concatenate([nmask, omask], axis=1),
-    )
+    nb, ob = sensed(x, radius, sensing_radius, obstacle_x, obstacle_radius)
+    return gather(x, goal, radius, Q, u_last, nb, ob, obstacle_x, obstacle_radius, risk)

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from .controller import CommandBatch, Controller
 from .rotation import initial_rotation
 from .scenarios import Scenario
-from .sensing import observe
+from .sensing import gather, sensed
 
 __all__ = ["SimState", "initial_state", "step", "simulate", "Trajectory"]
 
@@ -75,11 +75,11 @@ def step(scenario: Scenario, state: SimState, controller: Controller) -> tuple[S
     """Advance all agents by one step of ``scenario.dt``; returns the new state and the commands."""
     p = controller.params
     radii = scenario.control_radii
-    args = (state.x, scenario.goals, radii, state.Q, state.u_last, scenario.obstacles_x, scenario.obstacles_r,
-            p.sensing_radius)
-    obs = observe(*args)
+    nb, ob = sensed(state.x, radii, p.sensing_radius, scenario.obstacles_x, scenario.obstacles_r)
+    args = (state.x, scenario.goals, radii, state.Q, state.u_last, nb, ob, scenario.obstacles_x, scenario.obstacles_r)
+    obs = gather(*args)
     if p.responsibility == "risk":  # each agent broadcasts its own risk, then every agent uses its neighbours'
-        obs = observe(*args, risk=controller.risk(obs))
+        obs = gather(*args, risk=controller.risk(obs))
     cmd = controller.command_batch(obs, validate=False)
     dt = scenario.dt
     Q = controller.next_rotation(state.Q, cmd, dt)
