@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-__all__ = ["solve_qp_batch", "active_rows", "workspace", "solve_one", "PARALLEL_MIN", "chunks"]
+__all__ = ["solve_qp_batch", "active_rows", "active_one", "workspace", "solve_one", "PARALLEL_MIN", "chunks"]
 
 _OPT, _INFEAS, _FAIL = 0, 1, 2
 
@@ -230,26 +230,32 @@ def _batch_serial(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, ma
 
 
 @njit(cache=True)
+def active_one(A: np.ndarray, b: np.ndarray, mask: np.ndarray, z: np.ndarray, tol: float, out: np.ndarray) -> None:
+    """Present, nonzero rows of one QP that hold with equality: (b − a·z)/‖a‖ ≤ tol (1 + |b|/‖a‖), into out (m,)."""
+    m, n = A.shape
+    for j in range(m):
+        out[j] = False
+        if not mask[j]:
+            continue
+        nrm = 0.0
+        s = 0.0
+        for a in range(n):
+            nrm += A[j, a] * A[j, a]
+            s += A[j, a] * z[a]
+        if nrm <= 0.0:
+            continue
+        nrm = np.sqrt(nrm)
+        out[j] = (b[j] - s) / nrm <= tol * (1.0 + abs(b[j]) / nrm)
+
+
+@njit(cache=True)
 def active_rows(A: np.ndarray, b: np.ndarray, mask: np.ndarray, z: np.ndarray, ok: np.ndarray, tol: float
                 ) -> np.ndarray:
-    """Present, nonzero rows that hold with equality: (b − a·z)/‖a‖ ≤ tol (1 + |b|/‖a‖), for QPs where ``ok``."""
-    n_qp, m, n = A.shape
-    out = np.zeros((n_qp, m), dtype=np.bool_)
-    for i in range(n_qp):
-        if not ok[i]:
-            continue
-        for j in range(m):
-            if not mask[i, j]:
-                continue
-            nrm = 0.0
-            s = 0.0
-            for a in range(n):
-                nrm += A[i, j, a] * A[i, j, a]
-                s += A[i, j, a] * z[i, a]
-            if nrm <= 0.0:
-                continue
-            nrm = np.sqrt(nrm)
-            out[i, j] = (b[i, j] - s) / nrm <= tol * (1.0 + abs(b[i, j]) / nrm)
+    """:func:`active_one` for every QP where ``ok`` (N, m); no row is active where not ``ok``."""
+    out = np.zeros(mask.shape, dtype=np.bool_)
+    for i in range(A.shape[0]):
+        if ok[i]:
+            active_one(A[i], b[i], mask[i], z[i], tol, out[i])
     return out
 
 

@@ -19,12 +19,11 @@ Example:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
 from . import fastpath
+from .commands import Command, CommandBatch
 from .certificates import (
     Barrier,
     DeadlockMeasure,
@@ -34,10 +33,11 @@ from .certificates import (
     RotatedQuadraticCLF,
 )
 from .errors import InvalidInputError, InvalidParameterError
+from .fallback import commands_from
 from .formulations import FORMULATIONS, Extras, Formulation
 from .observation import Observation, ObservationBatch
 from .params import Params
-from .qp import QPBatch, RowLayout
+from .qp import QPBatch
 from .solvers import OPTIMAL, QPSolution, get_backend, solution_from, solve_batch
 
 __all__ = ["METHODS", "Controller", "CommandBatch", "Command"]
@@ -48,56 +48,6 @@ METHODS: tuple[str, ...] = ("clf-cbf", "deadlock-resolution", "adaptive")
 
 #: Risks are clamped to at least this before forming W_i = R_j / (R_i + R_j) (reference.md pitfall 6).
 _RISK_FLOOR = 1e-9
-
-
-@dataclass
-class Command:
-    """One agent's command and how it was obtained.
-
-    Attributes:
-        u: velocity command (d,) [length/s].  omega: rotation rate (k,) [rad/s].
-        delta: CLF slack (NaN on fallback).  zeta: indicator ζ_i.  risk: R_i.
-        fallback: True if the fallback u = 0, ω = ω_c (Remark 3) was applied.
-        active: which rows held with equality: ``{"clf": bool, "cbf": (K,), "aux": (K,), "bounds": (2d,)}``
-            where K orders the sensed neighbours first, then the obstacles.
-        aux_present: (K,) which auxiliary rows were in the QP.
-    """
-
-    u: Array
-    omega: Array
-    delta: float
-    zeta: float
-    risk: float
-    fallback: bool
-    active: dict[str, Array | bool]
-    aux_present: NDArray[np.bool_]
-
-
-@dataclass
-class CommandBatch:
-    """Commands of N agents (agent axis first); see :class:`Command` for the fields."""
-
-    u: Array  #: (N, d)
-    omega: Array  #: (N, k)
-    delta: Array  #: (N,)
-    zeta: Array  #: (N,)
-    risk: Array  #: (N,)
-    fallback: NDArray[np.bool_]  #: (N,)
-    status: NDArray[np.int_]  #: (N,) solver status (see :mod:`deadlock_cbf.solvers`)
-    active: NDArray[np.bool_]  #: (N, m) rows that held with equality
-    row_mask: NDArray[np.bool_]  #: (N, m) rows present in each QP
-    layout: RowLayout
-    axis: Array | None = None  #: (N, k) rotation axis of each agent's scalar rate (roundabout, 3D)
-
-    def __getitem__(self, i: int) -> Command:
-        lay = self.layout
-        act = self.active[i]
-        return Command(
-            u=self.u[i], omega=self.omega[i], delta=float(self.delta[i]), zeta=float(self.zeta[i]),
-            risk=float(self.risk[i]), fallback=bool(self.fallback[i]),
-            active={"clf": bool(act[lay.clf]), "cbf": act[lay.cbf], "aux": act[lay.aux], "bounds": act[lay.bounds]},
-            aux_present=self.row_mask[i, lay.aux],
-        )
 
 
 class Controller:
@@ -144,6 +94,10 @@ class Controller:
         """The command of one agent from its own :class:`Observation` (the deployment path)."""
         if not isinstance(obs, Observation):
             raise InvalidInputError(f"command() takes an Observation. Got: {type(obs).__name__}")
+        if self.solver == "numba":
+            cmd = fastpath.command_one(self, obs)
+            if cmd is not None:
+                return cmd
         return self.command_batch(ObservationBatch.single(obs), validate=False)[0]  # validated on construction
 
     def command_batch(self, obs: ObservationBatch, validate: bool = True) -> CommandBatch:
@@ -171,22 +125,15 @@ class Controller:
 
     def _commands(self, qp: QPBatch, sol: QPSolution, extras: Extras) -> CommandBatch:
         lay = qp.layout
-        d, k = lay.dim, lay.n_rot
-        fallback = (sol.status != OPTIMAL) | extras.degenerate
-        u = np.where(fallback[:, None], 0.0, sol.z[:, :d])
-        omega = np.where(fallback[:, None], 0.0, sol.z[:, d:d + k])
-        if self.method != "clf-cbf":
-            omega[fallback, -1 if d == 2 else 2] = self.params.omega_c  # 3D: about the z axis
-        else:
-            omega[:] = 0.0
-        if extras.axis is not None:  # a scalar rate about each agent's axis, as an ω vector
-            rate = np.where(fallback, self.params.omega_c if self.method != "clf-cbf" else 0.0, omega[:, 0])
-            omega = rate[:, None] * extras.axis
-        delta = np.where(fallback, np.nan, sol.z[:, -1])
-        active = sol.active & ~fallback[:, None]
+        n = sol.z.shape[0]
+        axis = extras.axis if extras.axis is not None else np.zeros((n, lay.n_rot))
+        u, omega, delta, fallback = commands_from(
+            np.ascontiguousarray(sol.z), sol.status.astype(np.int64), extras.degenerate, np.ascontiguousarray(axis),
+            extras.axis is not None, self.method != "clf-cbf", float(self.params.omega_c), lay.dim, lay.n_rot)
         return CommandBatch(
             u=u, omega=omega, delta=delta, zeta=extras.zeta, risk=extras.risk, fallback=fallback,
-            status=sol.status, active=active, row_mask=qp.mask, layout=lay, axis=extras.axis,
+            status=sol.status, active=sol.active & ~fallback[:, None], row_mask=qp.mask, layout=lay,
+            axis=extras.axis,
         )
 
     # ------------------------------------------------------------------ helpers for the formulations

@@ -1,303 +1,35 @@
-"""The compiled fast path: every agent's QP rows built and solved in one numba kernel, agent by agent.
+"""The compiled fast path: every agent's QP rows built (:mod:`deadlock_cbf.fastrows`) and solved
+(:mod:`deadlock_cbf.batched`) in one numba call — for a batch of agents, or for one robot's own observation.
 
-It implements exactly what the readable NumPy path (:mod:`deadlock_cbf.formulations`, :mod:`deadlock_cbf.qp`)
-assembles — same rows, same layout, same order — for the default certificates (the paper's V_q, h and D) of both
-formulations, in any dimension d ∈ {2, 3}; tests check that both paths agree to 1e-6.  Each agent's QP still uses
-only its own row of the observation batch (decentralized); the batch only shares the call, split over threads.
+It covers the default certificates (the paper's V_q, h and D) of both formulations in d ∈ {2, 3}; tests check
+that it agrees with the readable NumPy path to 1e-6.  Each agent's QP still uses only its own observation
+(decentralized); the batch only shares the call, split over threads.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from functools import lru_cache
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
-from .batched import PARALLEL_MIN, chunks, solve_one, workspace
+from .batched import PARALLEL_MIN, active_one, chunks, solve_one, workspace
+from .certificates import DistanceBarrier, PairwiseCollinearity, RotatedQuadraticCLF
+from .commands import Command
+from .fallback import finish_one
+from .fastrows import agent_rows
 from .formulations.base import Extras
-from .formulations.paper import D_TOL
 from .qp import QPBatch, RowLayout
+from .solvers import ACTIVE_TOL, FAILED
 
 if TYPE_CHECKING:
     from .controller import Controller
-    from .observation import ObservationBatch
+    from .observation import Observation, ObservationBatch
 
-__all__ = ["build_and_solve", "supported"]
+__all__ = ["build_and_solve", "command_one", "packed", "supported"]
 
 _METHOD = {"clf-cbf": 0, "deadlock-resolution": 1, "adaptive": 2}
-
-
-@njit(cache=True)
-def _o_apply(v: np.ndarray, lc: int, d: int, out: np.ndarray) -> None:
-    """out = E_l v (column lc of O_d(v)) for the basis of :func:`deadlock_cbf.rotation.so_basis`, d ∈ {2, 3}."""
-    if d == 2:
-        out[0], out[1] = -v[1], v[0]
-    elif lc == 0:  # e_x × v
-        out[0], out[1], out[2] = 0.0, -v[2], v[1]
-    elif lc == 1:
-        out[0], out[1], out[2] = v[2], 0.0, -v[0]
-    else:
-        out[0], out[1], out[2] = -v[1], v[0], 0.0
-
-
-@njit(cache=True)
-def _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ubound,
-           A, b, mask, H, f, zeta_o, risk_o, degen_o, axis_o):
-    gamma, alpha, beta, p, q, eps, psi_w, psi_min, phi, c, steep, zeta_min = P[0], P[1], P[2], P[3], P[4], P[5], \
-        P[6], P[7], P[8], P[9], P[10], P[11]
-    resp_risk, theta_max, omega_max, k_theta, kappa, gate_k, esc, stall_v = P[12], P[13], P[14], P[15], P[16], \
-        P[17], P[18], P[19]
-    act_rng, speed_f = P[20], P[21]
-    d = x.shape[1]
-    K = ox.shape[1]
-    kr = 1 if d == 2 else 3
-    nv = d + kr + 1
-    m = A.shape[1]
-    for r_ in range(m):
-        mask[i, r_] = False
-        b[i, r_] = 0.0
-        for cc in range(nv):
-            A[i, r_, cc] = 0.0
-    xi = x[i]
-    ri = radius[i]
-    # barrier terms, risk ---------------------------------------------------------------
-    hs = np.empty(K)
-    bs = np.empty((K, d))
-    rs2 = np.empty(K)
-    tsum = 0.0
-    tmax = -np.inf
-    cnt = 0
-    wmax = 0.0
-    wsum = 0.0
-    cen = np.zeros(d)
-    for j in range(K):
-        rsum = ri + orad[i, j]
-        rs2[j] = rsum * rsum
-        hh = -rs2[j]
-        for a in range(d):
-            e = xi[a] - ox[i, j, a]
-            bs[j, a] = 2.0 * e
-            hh += e * e
-        hs[j] = hh
-        if not omask[i, j]:
-            continue
-        cnt += 1
-        hdot = 0.0
-        for a in range(d):
-            uj = 0.0 if ostatic[i, j] else ou[i, j, a]
-            hdot += bs[j, a] * (u_last[i, a] - uj)
-        tsum += -hdot - alpha * hh
-        tn = -(hdot + alpha * hh) / rs2[j]
-        if tn > tmax:
-            tmax = tn
-        w = np.exp(-max(hh / rs2[j], 0.0))
-        wmax = max(wmax, w)
-        wsum += w
-        for a in range(d):
-            cen[a] += w * ox[i, j, a]
-    dist2 = 0.0
-    for a in range(d):
-        dist2 += (xi[a] - goal[i, a]) ** 2
-    if form == 0:
-        risk = phi + tsum / max(cnt, 1)
-        if method == 2:
-            zeta = 1.0 / (1.0 + np.exp(-steep * (risk - c))) if cnt > 0 else 0.0
-        else:
-            zeta = 1.0 if method == 1 else 0.0
-    else:
-        risk = tmax
-        gate = 1.0 - np.exp(-dist2 / (gate_k * ri) ** 2)
-        if method == 2:
-            zeta = (1.0 / (1.0 + np.exp(-steep * (risk - c))) if cnt > 0 else 0.0) * wmax ** (1.0 / act_rng) * gate
-        elif method == 1:
-            zeta = wmax * gate
-        else:
-            zeta = 0.0
-    zeta_o[i] = zeta
-    risk_o[i] = risk
-    # rotation and CLF terms ---------------------------------------------------------------
-    Qi = np.empty((d, d))
-    ctr = np.empty(d)
-    scale = 1.0
-    theta = 0.0
-    axis = np.zeros(3)
-    if form == 0:
-        for a in range(d):
-            ctr[a] = center[a]
-            for bb in range(d):
-                Qi[a, bb] = Q[i, a, bb]
-    else:
-        scale = 1.0 / ri
-        for a in range(d):
-            ctr[a] = cen[a] / wsum if wsum > 0 else xi[a]
-        if d == 2:
-            theta = np.arctan2(Q[i, 1, 0], Q[i, 0, 0])
-        else:
-            tr = (Q[i, 0, 0] + Q[i, 1, 1] + Q[i, 2, 2] - 1.0) / 2.0
-            theta = np.arccos(min(max(tr, -1.0), 1.0))
-        theta = min(max(theta, 0.0), esc)
-        if d == 2:
-            cs, sn = np.cos(theta), np.sin(theta)
-            Qi[0, 0], Qi[0, 1], Qi[1, 0], Qi[1, 1] = cs, -sn, sn, cs
-        else:
-            nrm = np.sqrt(dist2)
-            hd = np.empty(3)
-            for a in range(3):
-                hd[a] = (goal[i, a] - xi[a]) / nrm if nrm > 1e-12 else (1.0 if a == 0 else 0.0)
-            ref = np.zeros(3)
-            if abs(hd[2]) > 0.95:
-                ref[0] = 1.0
-            else:
-                ref[2] = 1.0
-            dot = ref[0] * hd[0] + ref[1] * hd[1] + ref[2] * hd[2]
-            nn = 0.0
-            for a in range(3):
-                axis[a] = ref[a] - dot * hd[a]
-                nn += axis[a] ** 2
-            nn = np.sqrt(nn)
-            for a in range(3):
-                axis[a] /= nn
-            Kx = np.zeros((3, 3))
-            Kx[0, 1], Kx[0, 2], Kx[1, 0], Kx[1, 2], Kx[2, 0], Kx[2, 1] = -axis[2], axis[1], axis[2], -axis[0], \
-                -axis[1], axis[0]
-            K2 = Kx @ Kx
-            sn, cs = np.sin(theta), np.cos(theta)
-            for a in range(3):
-                for bb in range(3):
-                    Qi[a, bb] = (1.0 if a == bb else 0.0) + sn * Kx[a, bb] + (1.0 - cs) * K2[a, bb]
-            for a in range(3):
-                axis_o[i, a] = axis[a]
-    rel = np.empty(d)
-    for a in range(d):
-        rel[a] = xi[a] - ctr[a]
-    ey = np.empty(d)
-    for a in range(d):
-        s = ctr[a] - goal[i, a]
-        for bb in range(d):
-            s += Qi[a, bb] * rel[bb]
-        ey[a] = s
-    av = np.empty(d)
-    V = 0.0
-    Vq = 0.0
-    for a in range(d):
-        s = 0.0
-        for bb in range(d):
-            s += Qi[bb, a] * ey[bb]
-        av[a] = 2.0 * s
-        V += (xi[a] - goal[i, a]) ** 2
-        Vq += ey[a] * ey[a]
-    dvq = np.zeros(kr)
-    dga = np.empty((d, kr))  # ∂a/∂ω = 2 O(rel) − O(a)
-    col = np.empty(d)
-    col2 = np.empty(d)
-    for lc in range(kr):
-        _o_apply(rel, lc, d, col)
-        _o_apply(av, lc, d, col2)
-        s = 0.0
-        for a in range(d):
-            s += col[a] * av[a]
-            dga[a, lc] = 2.0 * col[a] - col2[a]
-        dvq[lc] = s
-    if form == 1 and d == 3:
-        s = dvq[0] * axis[0] + dvq[1] * axis[1] + dvq[2] * axis[2]
-        dvq[:] = 0.0
-        dvq[0] = s
-    if method == 0:
-        dvq[:] = 0.0
-    # CLF row
-    for a in range(d):
-        A[i, 0, a] = ((1.0 - zeta) * 2.0 * (xi[a] - goal[i, a]) + zeta * av[a]) * scale
-    for lc in range(kr):
-        A[i, 0, d + lc] = zeta * dvq[lc] * scale
-    A[i, 0, nv - 1] = -1.0
-    b[i, 0] = -gamma * ((1.0 - zeta) * V + zeta * Vq) * scale
-    mask[i, 0] = True
-    # CBF and auxiliary rows
-    degen = False
-    for j in range(K):
-        if not omask[i, j]:
-            continue
-        if ostatic[i, j]:
-            W = 1.0
-        elif resp_risk > 0.5:
-            rr = max(risk, 1e-9)
-            rj = max(orisk[i, j] if np.isfinite(orisk[i, j]) else 1.0, 1e-9)
-            W = rj / (rr + rj)
-        else:
-            W = 0.5
-        for a in range(d):
-            A[i, 1 + j, a] = -bs[j, a]
-        b[i, 1 + j] = W * alpha * hs[j]
-        mask[i, 1 + j] = True
-        if form == 0 and method != 0 and zeta >= zeta_min:
-            sarg = hs[j] / psi_w
-            psi = np.exp(-sarg * sarg)
-            if psi > psi_min:
-                aa = 0.0
-                bb_ = 0.0
-                ab = 0.0
-                for a in range(d):
-                    aa += av[a] * av[a]
-                    bb_ += bs[j, a] * bs[j, a]
-                    ab += av[a] * bs[j, a]
-                D = 0.5 * (aa * bb_ - ab * ab)
-                if D <= D_TOL * 0.5 * aa * bb_:
-                    degen = True
-                dpsi = -2.0 * sarg / psi_w * psi
-                gap = D - eps
-                row = 1 + K + j
-                for a in range(d):
-                    pba = bb_ * av[a] - ab * bs[j, a]
-                    pab = aa * bs[j, a] - ab * av[a]
-                    A[i, row, a] = -(psi * (2.0 * pba + 2.0 * pab) + dpsi * gap * bs[j, a])
-                for lc in range(kr):
-                    s = 0.0
-                    for a in range(d):
-                        s += dga[a, lc] * (bb_ * av[a] - ab * bs[j, a])
-                    A[i, row, d + lc] = -psi * s
-                b[i, row] = beta * psi * gap
-                mask[i, row] = True
-    degen_o[i] = degen
-    rowp = 1 + 2 * K
-    if ubound > 0.0:
-        for a in range(d):
-            A[i, rowp + a, a] = 1.0
-            A[i, rowp + d + a, a] = -1.0
-            b[i, rowp + a] = ubound
-            b[i, rowp + d + a] = ubound
-            mask[i, rowp + a] = True
-            mask[i, rowp + d + a] = True
-        rowp += 2 * d
-    qs = q
-    for a in range(nv):
-        f[i, a] = 0.0
-    if form == 1:
-        qs = q * ri * ri
-        speed = 0.0
-        for a in range(d):
-            speed += u_last[i, a] ** 2
-        speed = np.sqrt(speed)
-        gate = 1.0 - np.exp(-dist2 / (gate_k * ri) ** 2)
-        stall = np.exp(-(speed / (stall_v * gamma * ri)) ** 2) * gate
-        cap = theta_max + stall * (esc - theta_max)
-        A[i, rowp, d], A[i, rowp + 1, d], A[i, rowp + 2, d], A[i, rowp + 3, d] = 1.0, -1.0, 1.0, -1.0
-        b[i, rowp], b[i, rowp + 1] = omega_max, omega_max
-        b[i, rowp + 2] = max(kappa * (cap - theta), -omega_max)
-        b[i, rowp + 3] = kappa * theta
-        ucap = speed_f * gamma * max(np.sqrt(dist2), ri)
-        for a in range(d):
-            A[i, rowp + 4 + a, a] = 1.0
-            A[i, rowp + 4 + d + a, a] = -1.0
-            b[i, rowp + 4 + a] = ucap
-            b[i, rowp + 4 + d + a] = ucap
-        for r_ in range(4 + 2 * d):
-            mask[i, rowp + r_] = True
-        f[i, d] = -2.0 * qs * k_theta * (zeta * cap - theta)
-    for a in range(d):
-        H[i, a] = 2.0
-    for lc in range(kr):
-        H[i, d + lc] = 2.0 * qs
-    H[i, nv - 1] = 2.0 * p
 
 
 @njit(cache=True, parallel=True)
@@ -307,7 +39,7 @@ def _kernel_parallel(x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, o
     for ch in prange(chunks):
         ws = workspace(A.shape[1], A.shape[2])
         for i in range(ch * n // chunks, (ch + 1) * n // chunks):
-            _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ub,
+            agent_rows(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ub,
                    A, b, mask, H, f, zeta, risk, degen, axis)
             status[i] = solve_one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i], ws)
 
@@ -317,34 +49,157 @@ def _kernel_serial(x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, oma
                    A, b, mask, H, f, zeta, risk, degen, axis, z, lam, status):
     ws = workspace(A.shape[1], A.shape[2])
     for i in range(x.shape[0]):
-        _agent(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ub,
+        agent_rows(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omask, center, method, form, P, ub,
                A, b, mask, H, f, zeta, risk, degen, axis)
         status[i] = solve_one(H[i], f[i], A[i], b[i], mask[i], z[i], lam[i], ws)
 
 
+@njit(cache=True)
+def _single(x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, center, method, form, P, ub, rotates,
+            omega_c, tol, u, omega, active, row_mask):
+    """One agent's command from its own observation arrays: rows, solve, active rows and the Remark 3 fallback.
+
+    u (d,), ω (k,), the active rows (m,) and the present rows (m,) go into the given arrays (fresh ones per
+    call: returning arrays from compiled code costs more than passing them in); returns (δ, ζ, R, fallback, status).
+    """
+    m, nv = active.shape[0], u.shape[0] + omega.shape[0] + 1
+    d = x.shape[0]
+    kn = nx.shape[0]
+    k_oth = kn + ox.shape[0]
+    X, G, U = np.empty((1, d)), np.empty((1, d)), np.empty((1, d))
+    Qa = np.empty((1, d, d))
+    for a in range(d):
+        X[0, a], G[0, a], U[0, a] = x[a], goal[a], u_last[a]
+        for bb in range(d):
+            Qa[0, a, bb] = Q[a, bb]
+    R = np.full(1, radius)
+    oxx, orr, ouu = np.empty((1, k_oth, d)), np.empty((1, k_oth)), np.zeros((1, k_oth, d))
+    ork = np.full((1, k_oth), np.nan)
+    ost = np.zeros((1, k_oth), dtype=np.bool_)
+    present = np.ones((1, k_oth), dtype=np.bool_)
+    for j in range(k_oth):
+        for a in range(d):
+            oxx[0, j, a] = nx[j, a] if j < kn else ox[j - kn, a]
+        if j < kn:
+            orr[0, j] = nr[j]
+            for a in range(d):
+                ouu[0, j, a] = nu[j, a]
+            if nrisk.shape[0] == kn:
+                ork[0, j] = nrisk[j]
+        else:
+            orr[0, j] = orad[j - kn]
+            ost[0, j] = True
+    A, b = np.empty((1, m, nv)), np.empty((1, m))
+    mask = np.empty((1, m), dtype=np.bool_)
+    H, f = np.empty((1, nv)), np.empty((1, nv))
+    zeta, risk = np.empty(1), np.empty(1)
+    degen = np.empty(1, dtype=np.bool_)
+    axis = np.zeros((1, 3))
+    agent_rows(0, X, G, R, Qa, U, oxx, orr, ouu, ork, ost, present, center, method, form, P, ub, A, b, mask, H, f,
+               zeta, risk, degen, axis)
+    z, lam = np.empty(nv), np.empty(m)
+    status = solve_one(H[0], f[0], A[0], b[0], mask[0], z, lam, workspace(m, nv))
+    active[:] = False
+    if status == 0:
+        active_one(A[0], b[0], mask[0], z, tol, active)
+    delta, fallback = finish_one(z, status, degen[0], axis[0], form == 1 and d == 3, rotates, omega_c, u, omega)
+    if fallback:
+        active[:] = False
+    row_mask[:] = mask[0]
+    return delta, zeta[0], risk[0], fallback, status
+
+
+class _Packed(NamedTuple):
+    """A controller's settings as the kernels take them (cached per controller and dimension)."""
+
+    P: np.ndarray
+    center: np.ndarray
+    method: int
+    form: int
+    u_bound: float
+    rotates: bool
+    omega_c: float
+    risk_weights: bool  #: responsibility "risk": needs the neighbours' broadcast risks
+
+
+def packed(ctl: Controller, d: int) -> _Packed | None:
+    """The kernels' view of ``ctl`` in dimension d, or None where the fast path does not cover it.
+
+    Covered: the default certificates (the paper's V_q, h and D), d ∈ {2, 3}.  The result is cached on the
+    controller and recomputed whenever its method, parameters or certificates are replaced.
+    """
+    key = (ctl.method, ctl.params, ctl.clf, ctl.barrier, ctl.measure, d)
+    cache: dict = ctl.__dict__.setdefault("_packed", {})
+    hit = cache.get(d)
+    if hit is not None and hit[0] == key:  # identical objects compare equal at once
+        return hit[1]
+    ok = (d in (2, 3) and type(ctl.clf) is RotatedQuadraticCLF and ctl.clf.P is None
+          and type(ctl.barrier) is DistanceBarrier and type(ctl.measure) is PairwiseCollinearity)
+    out = None
+    if ok:
+        p = ctl.params
+        form = 0 if p.formulation == "paper" else 1
+        P = np.array([p.gamma, p.alpha, p.beta, p.p, p.q, p.epsilon, p.psi_width, p.psi_min, p.phi, p.c,
+                      p.steepness, p.zeta_min, 1.0 if p.responsibility == "risk" else 0.0, p.theta_max, p.omega_max,
+                      p.k_theta, p.kappa_theta, p.goal_gate, p.escape_angle, p.stall_speed, p.activation_range,
+                      p.speed_factor])
+        out = _Packed(P=P, center=ctl.rotation_center(d) if form == 0 else np.zeros(d),
+                      method=_METHOD[ctl.method], form=form, u_bound=-1.0 if p.u_max is None else float(p.u_max),
+                      rotates=ctl.method != "clf-cbf", omega_c=float(p.omega_c),
+                      risk_weights=p.responsibility == "risk")
+    cache[d] = (key, out)
+    return out
+
+
 def supported(ctl: Controller, d: int) -> bool:
     """Whether the fast path covers this controller (default certificates, d ∈ {2, 3})."""
-    from .certificates import DistanceBarrier, PairwiseCollinearity, RotatedQuadraticCLF
+    return packed(ctl, d) is not None
 
-    return (d in (2, 3) and type(ctl.clf) is RotatedQuadraticCLF and ctl.clf.P is None
-            and type(ctl.barrier) is DistanceBarrier and type(ctl.measure) is PairwiseCollinearity)
+
+@lru_cache(maxsize=256)
+def _layout(k_oth: int, d: int, bounded: bool, form: int) -> tuple[RowLayout, slice, slice, slice, int, int]:
+    """The row layout and its slices (cbf, aux, bounds), rows and variables."""
+    lay = RowLayout(n_others=k_oth, dim=d, n_rot=1 if d == 2 else 3, bounded=bounded, n_extra=(4 + 2 * d) * form)
+    return lay, lay.cbf, lay.aux, lay.bounds, lay.n_rows, lay.n_vars
+
+
+def command_one(ctl: Controller, o: Observation) -> Command | None:
+    """One agent's :class:`Command` by the compiled path, or None where the batch path must take it
+    (fast path not covering the controller, a missing broadcast risk to report, or a numerical failure to
+    re-solve with the safety net of :func:`deadlock_cbf.solvers.solution_from`)."""
+    d = o.x.shape[0]
+    pk = packed(ctl, d)
+    nx = o.neighbor_x
+    if pk is None or (pk.risk_weights and nx.shape[0] and o.neighbor_risk is None):  # type: ignore[union-attr]
+        return None
+    _, cbf, aux, bounds, m, nv = _layout(nx.shape[0] + o.obstacle_x.shape[0], d, pk.u_bound > 0.0,  # type: ignore
+                                    pk.form)
+    nrisk = o.neighbor_risk if o.neighbor_risk is not None else _NO_RISK
+    u, omega, active, mask = np.empty(d), np.empty(nv - d - 1), np.empty(m, dtype=np.bool_), np.empty(m, dtype=np.bool_)
+    delta, zeta, risk, fallback, status = _single(
+        o.x, o.goal, float(o.radius), o.Q, o.u_last, nx, o.neighbor_radius, o.neighbor_u, nrisk, o.obstacle_x,
+        o.obstacle_radius, pk.center, pk.method, pk.form, pk.P, pk.u_bound, pk.rotates, pk.omega_c, ACTIVE_TOL,
+        u, omega, active, mask)
+    if status == FAILED:
+        return None
+    return Command(u=u, omega=omega, delta=delta, zeta=zeta, risk=risk, fallback=fallback,
+                   active={"clf": bool(active[0]), "cbf": active[cbf], "aux": active[aux], "bounds": active[bounds]},
+                   aux_present=mask[aux])
+
+
+_NO_RISK = np.zeros(0)
 
 
 def build_and_solve(ctl: Controller, obs: ObservationBatch):
     """Rows and solutions of all N agents' QPs; returns (QPBatch, z, λ, status, Extras)."""
-    p = ctl.params
     n, d = obs.x.shape
-    k_oth = obs.mask.shape[1]
-    kr = 1 if d == 2 else 3
-    form = 0 if p.formulation == "paper" else 1
-    layout = RowLayout(n_others=k_oth, dim=d, n_rot=kr, bounded=p.u_max is not None, n_extra=(4 + 2 * d) * form)
-    nv, m = layout.n_vars, layout.n_rows
-    if p.responsibility == "risk":
+    pk = packed(ctl, d)
+    if pk is None:
+        raise ValueError("the fast path does not cover this controller (check supported() first)")
+    if pk.risk_weights:
         ctl.weights(obs, np.zeros(n))  # raises the clear error if a broadcast risk is missing
-    P = np.array([p.gamma, p.alpha, p.beta, p.p, p.q, p.epsilon, p.psi_width, p.psi_min, p.phi, p.c, p.steepness,
-                  p.zeta_min, 1.0 if p.responsibility == "risk" else 0.0, p.theta_max, p.omega_max, p.k_theta,
-                  p.kappa_theta, p.goal_gate, p.escape_angle, p.stall_speed, p.activation_range, p.speed_factor])
-    center = ctl.rotation_center(d) if form == 0 else np.zeros(d)
+    layout = _layout(obs.mask.shape[1], d, pk.u_bound > 0.0, pk.form)[0]
+    nv, m = layout.n_vars, layout.n_rows
     A = np.empty((n, m, nv))
     b = np.empty((n, m))
     mask = np.empty((n, m), dtype=np.bool_)
@@ -357,12 +212,12 @@ def build_and_solve(ctl: Controller, obs: ObservationBatch):
     status = np.empty(n, dtype=np.int64)
     c_ = np.ascontiguousarray
     args = (c_(obs.x), c_(obs.goal), c_(obs.radius), c_(obs.Q), c_(obs.u_last), c_(obs.other_x),
-            c_(obs.other_radius), c_(obs.other_u), c_(obs.other_risk), c_(obs.other_static), c_(obs.mask), center,
-            _METHOD[ctl.method], form, P, -1.0 if p.u_max is None else float(p.u_max), A, b, mask, H, f, zeta, risk,
-            degen, axis, z, lam, status)
+            c_(obs.other_radius), c_(obs.other_u), c_(obs.other_risk), c_(obs.other_static), c_(obs.mask),
+            pk.center, pk.method, pk.form, pk.P, pk.u_bound, A, b, mask, H, f, zeta, risk, degen, axis, z, lam,
+            status)
     if n >= PARALLEL_MIN:
         _kernel_parallel(*args, chunks(n))
     else:
         _kernel_serial(*args)
-    extras = Extras(zeta=zeta, risk=risk, degenerate=degen, axis=axis if (form == 1 and d == 3) else None)
+    extras = Extras(zeta=zeta, risk=risk, degenerate=degen, axis=axis if (pk.form == 1 and d == 3) else None)
     return QPBatch(H=H, f=f, A=A, b=b, mask=mask, layout=layout), z, lam, status, extras

@@ -27,7 +27,8 @@ OPTIMAL, INFEASIBLE, FAILED = 0, 1, 2
 #: A backend solves min ½zᵀdiag(H)z + fᵀz s.t. Az ≤ b; it returns (z, λ, status).
 Backend = Callable[[Array, Array, Array, Array], tuple[Array, Array, int]]
 
-_ACTIVE_TOL = 1e-7
+#: a row is active when its scaled slack is below this (relative to 1 + |b|/‖a‖)
+ACTIVE_TOL = 1e-7
 
 
 @dataclass
@@ -140,7 +141,7 @@ def solution_from(qp: QPBatch, z: Array, lam: Array, status: NDArray[np.int_]) -
         z[failed], lam[failed], status[failed] = again.z, again.lam, again.status
     from .batched import active_rows
 
-    active = active_rows(qp.A, qp.b, qp.mask, np.ascontiguousarray(z), status == OPTIMAL, _ACTIVE_TOL)
+    active = active_rows(qp.A, qp.b, qp.mask, np.ascontiguousarray(z), status == OPTIMAL, ACTIVE_TOL)
     return QPSolution(z=z, lam=lam, status=status.astype(int), active=active)
 
 
@@ -174,5 +175,5 @@ def solve_batch(qp: QPBatch, solver: str = "numba") -> QPSolution:
         z[i] = zi
         lam[i, rows] = li * scale[i, rows]
         resid = bs[i, rows] - As[i, rows] @ zi
-        active[i, rows] = resid <= _ACTIVE_TOL * (1.0 + np.abs(bs[i, rows]))
+        active[i, rows] = resid <= ACTIVE_TOL * (1.0 + np.abs(bs[i, rows]))
     return QPSolution(z=z, lam=lam, status=status, active=active)

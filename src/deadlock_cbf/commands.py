@@ -1,0 +1,64 @@
+"""What a controller returns: one agent's :class:`Command`, or the :class:`CommandBatch` of N agents."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .qp import RowLayout
+
+__all__ = ["Command", "CommandBatch"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class Command:
+    """One agent's command and how it was obtained.
+
+    Attributes:
+        u: velocity command (d,) [length/s].  omega: rotation rate (k,) [rad/s].
+        delta: CLF slack (NaN on fallback).  zeta: indicator ζ_i.  risk: R_i.
+        fallback: True if the fallback u = 0, ω = ω_c (Remark 3) was applied.
+        active: which rows held with equality: ``{"clf": bool, "cbf": (K,), "aux": (K,), "bounds": (2d,)}``
+            where K orders the sensed neighbours first, then the obstacles.
+        aux_present: (K,) which auxiliary rows were in the QP.
+    """
+
+    u: Array
+    omega: Array
+    delta: float
+    zeta: float
+    risk: float
+    fallback: bool
+    active: dict[str, Array | bool]
+    aux_present: NDArray[np.bool_]
+
+
+@dataclass
+class CommandBatch:
+    """Commands of N agents (agent axis first); see :class:`Command` for the fields."""
+
+    u: Array  #: (N, d)
+    omega: Array  #: (N, k)
+    delta: Array  #: (N,)
+    zeta: Array  #: (N,)
+    risk: Array  #: (N,)
+    fallback: NDArray[np.bool_]  #: (N,)
+    status: NDArray[np.int_]  #: (N,) solver status (see :mod:`deadlock_cbf.solvers`)
+    active: NDArray[np.bool_]  #: (N, m) rows that held with equality
+    row_mask: NDArray[np.bool_]  #: (N, m) rows present in each QP
+    layout: RowLayout
+    axis: Array | None = None  #: (N, k) rotation axis of each agent's scalar rate (roundabout, 3D)
+
+    def __getitem__(self, i: int) -> Command:
+        lay = self.layout
+        act = self.active[i]
+        return Command(
+            u=self.u[i], omega=self.omega[i], delta=float(self.delta[i]), zeta=float(self.zeta[i]),
+            risk=float(self.risk[i]), fallback=bool(self.fallback[i]),
+            active={"clf": bool(act[lay.clf]), "cbf": act[lay.cbf], "aux": act[lay.aux], "bounds": act[lay.bounds]},
+            aux_present=self.row_mask[i, lay.aux],
+        )
