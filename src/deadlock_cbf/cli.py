@@ -104,7 +104,7 @@ def _reproduce(args: argparse.Namespace) -> None:
 
     kw = {"ns": (4, 5), "trials": 2, "steps": 150} if args.quick else {}
     total = len(_jobs(kw.get("ns", range(4, 13)), kw.get("trials", 10), kw.get("steps", 500)))  # type: ignore[arg-type]
-    with output_dir(args.out, args.overwrite) as tmp, tqdm(total=total, desc="reproduce", unit="run") as bar:
+    with output_dir(args.out, args.overwrite) as tmp, tqdm(total=total, desc="reproduce", unit="job") as bar:
         summary = reproduce(tmp, jobs=args.jobs, progress=bar.update, **kw)  # type: ignore[arg-type]
     for p, res in summary["presets"].items():
         held = [k for k, v in res["claims"].items() if v["held"]]

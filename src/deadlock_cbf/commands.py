@@ -33,7 +33,7 @@ class Command:
     zeta: float
     risk: float
     fallback: bool
-    active: dict[str, Array | bool]
+    active: dict[str, NDArray[np.bool_] | bool]
     aux_present: NDArray[np.bool_]
 
 

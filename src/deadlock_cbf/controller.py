@@ -23,7 +23,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import fastpath
-from .commands import Command, CommandBatch
 from .certificates import (
     Barrier,
     DeadlockMeasure,
@@ -32,13 +31,14 @@ from .certificates import (
     PairwiseCollinearity,
     RotatedQuadraticCLF,
 )
+from .commands import Command, CommandBatch
 from .errors import InvalidInputError, InvalidParameterError
 from .fallback import commands_from
 from .formulations import FORMULATIONS, Extras, Formulation
 from .observation import Observation, ObservationBatch
 from .params import Params
 from .qp import QPBatch
-from .solvers import OPTIMAL, QPSolution, get_backend, solution_from, solve_batch
+from .solvers import QPSolution, get_backend, solution_from, solve_batch
 
 __all__ = ["METHODS", "Controller", "CommandBatch", "Command"]
 

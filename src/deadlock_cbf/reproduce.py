@@ -23,11 +23,11 @@ from typing import Any
 import numpy as np
 
 from .builtins import builtin
-from .controller import METHODS
+from .controller import METHODS, Controller
 from .metrics import compute_metrics, distance_to_goal
 from .params import preset
 from .runner import run
-from .simulator import Trajectory
+from .simulator import Trajectory, simulate_many
 
 __all__ = ["reproduce", "FIG1_STEPS", "SNAPSHOT_STEPS"]
 
@@ -42,20 +42,27 @@ class Job:
     preset: str
     method: str
     n: int = 4
-    seed: int | None = None
+    seeds: tuple[int, ...] = ()
     steps: int | None = None
 
 
 def _run_job(job: Job) -> tuple[Job, Any]:
-    name = {"swap": "paper-swap", "circle": "circle-swap", "robot": "obstacle-swap"}[job.kind]
-    sc = builtin(name, job.n if job.kind == "circle" else None).perturbed(job.seed)
-    traj = run(sc, job.method, preset(job.preset), steps=job.steps)
-    if job.kind == "circle":
+    """A swap or robot run (its trajectory), or all seeded circle trials of one N (their metrics, seed order).
+
+    The trials of one N are simulated together (:func:`~deadlock_cbf.simulator.simulate_many`): each evolves
+    exactly as alone, and the per-step overhead is shared.
+    """
+    if job.kind != "circle":
+        sc = builtin("paper-swap" if job.kind == "swap" else "obstacle-swap")
+        return job, run(sc, job.method, preset(job.preset), steps=job.steps)
+    scenarios = [builtin("circle-swap", job.n).perturbed(s) for s in job.seeds]
+    rows = []
+    for traj in simulate_many(scenarios, Controller(job.method, preset(job.preset)), steps=job.steps):
         m = compute_metrics(traj)
-        return job, {"final": m["mean_final_distance"], "all_reached": m["all_reached"],
+        rows.append({"final": m["mean_final_distance"], "all_reached": m["all_reached"],
                      "collisions": m["collisions"], "min_separation": m["min_separation"],
-                     "fallbacks": m["fallbacks"]}
-    return job, traj
+                     "fallbacks": m["fallbacks"]})
+    return job, rows
 
 
 def _jobs(ns: Sequence[int], trials: int, steps: int) -> list[Job]:
@@ -65,8 +72,7 @@ def _jobs(ns: Sequence[int], trials: int, steps: int) -> list[Job]:
             jobs.append(Job("swap", p, m, steps=steps))
             jobs.append(Job("robot", p, m, steps=None if steps >= 500 else steps))
             for n in ns:
-                for s in range(1, trials + 1):
-                    jobs.append(Job("circle", p, m, n=n, seed=s, steps=steps))
+                jobs.append(Job("circle", p, m, n=n, seeds=tuple(range(1, trials + 1)), steps=steps))
     return jobs
 
 
@@ -136,12 +142,12 @@ def reproduce(
     """Run every experiment, write the figures, ``summary.json`` and ``summary.md`` into the folder ``out``."""
     from . import plotting
 
-    work = _jobs(ns, trials, steps)
+    work = sorted(_jobs(ns, trials, steps), key=lambda j: -j.n * max(len(j.seeds), 1))  # longest first
     workers = jobs if jobs is not None else min(2, os.cpu_count() or 1)
     results: list[tuple[Job, Any]] = []
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            for res in pool.map(_run_job, work, chunksize=4):
+            for res in pool.map(_run_job, work, chunksize=1):
                 results.append(res)
                 if progress:
                     progress(1)
@@ -163,7 +169,7 @@ def reproduce(
         elif job.kind == "robot":
             robots[job.preset][job.method] = res
         else:
-            circles[job.preset][job.method][job.n].append(res)
+            circles[job.preset][job.method][job.n].extend(res)
 
     for p in PRESETS:
         fig1 = {m: _fig1_numbers(swaps[p][m]) for m in METHODS}

@@ -23,28 +23,35 @@ IntArray = NDArray[np.int_]
 
 def neighbour_indices(
     x: Array, radius: Array, sensing_radius: float | None, centers: Array | None = None,
-    center_radius: Array | None = None,
+    center_radius: Array | None = None, groups: IntArray | None = None, center_groups: IntArray | None = None,
 ) -> IntArray:
     """Indices (N, K) of what each of the N agents at ``x`` senses, padded with −1 (ascending per row).
 
     Without ``centers`` the candidates are the agents themselves (an agent never senses itself); with
-    ``centers`` (M, d) and their radii they are those points (e.g. static obstacles).
+    ``centers`` (M, d) and their radii they are those points (e.g. static obstacles).  With ``groups`` (N,) (and
+    ``center_groups`` (M,) for centres) an agent senses only candidates of its own group: independent worlds
+    simulated in one batch.
     """
     n = x.shape[0]
     self_search = centers is None
     pts = x if centers is None else centers
     prad = radius if center_radius is None else center_radius
-    m = pts.shape[0]
-    if m == 0 or n == 0:
-        return np.full((n, 0), -1, dtype=int)
-    if sensing_radius is None:
-        if self_search:
-            if n == 1:
-                return np.full((1, 0), -1, dtype=int)
-            idx = np.broadcast_to(np.arange(n - 1), (n, n - 1))
-            return idx + (idx >= np.arange(n)[:, None])
-        return np.broadcast_to(np.arange(m), (n, m)).copy()
-    return within_reach(x, pts, prad, sensing_radius, self_search)
+    pgroups = groups if centers is None else center_groups
+    if groups is None and sensing_radius is None:  # everything, without a search
+        m = pts.shape[0]
+        key = (n, m, self_search)
+        if key not in _ALL:
+            idx = np.broadcast_to(np.arange(m), (n, m))
+            if self_search:
+                idx = idx[:, : max(m - 1, 0)] + (idx[:, : max(m - 1, 0)] >= np.arange(n)[:, None])
+            _ALL[key] = np.ascontiguousarray(idx, dtype=np.int64)
+            _ALL[key].flags.writeable = False
+        return _ALL[key]
+    return within_reach(x, pts, prad, sensing_radius, self_search, groups, pgroups)
+
+
+#: the index arrays of "sense everything" by (N, M, self): they depend on the sizes only
+_ALL: dict[tuple[int, int, bool], IntArray] = {}
 
 
 @njit(cache=True)
@@ -86,12 +93,16 @@ def _gather(x, radius, u_last, risk, nb, ox, orad, ob):
 
 
 def sensed(x: Array, radius: Array, sensing_radius: float | None, obstacle_x: Array | None = None,
-           obstacle_radius: Array | None = None) -> tuple[IntArray, IntArray]:
-    """Which agents (N, K) and which obstacles (N, M') each agent senses: indices ascending, padded with −1."""
+           obstacle_radius: Array | None = None, groups: IntArray | None = None,
+           obstacle_groups: IntArray | None = None) -> tuple[IntArray, IntArray]:
+    """Which agents (N, K) and which obstacles (N, M') each agent senses: indices ascending, padded with −1.
+
+    ``groups`` / ``obstacle_groups``: see :func:`neighbour_indices`."""
     n, d = x.shape
     ox = np.zeros((0, d)) if obstacle_x is None else obstacle_x
     orad = np.zeros(0) if obstacle_radius is None else obstacle_radius
-    return neighbour_indices(x, radius, sensing_radius), neighbour_indices(x, radius, sensing_radius, ox, orad)
+    return (neighbour_indices(x, radius, sensing_radius, groups=groups),
+            neighbour_indices(x, radius, sensing_radius, ox, orad, groups, obstacle_groups))
 
 
 def gather(x: Array, goal: Array, radius: Array, Q: Array, u_last: Array, agents: IntArray, obstacles: IntArray,

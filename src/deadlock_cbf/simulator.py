@@ -15,7 +15,7 @@ neighbours broadcast), then the dynamics are integrated:
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,11 +23,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .controller import CommandBatch, Controller
+from .errors import ScenarioError
 from .rotation import initial_rotation
 from .scenarios import Scenario
 from .sensing import gather, sensed
 
-__all__ = ["SimState", "initial_state", "step", "simulate", "Trajectory"]
+__all__ = ["SimState", "World", "initial_state", "step", "advance", "simulate", "simulate_many", "Trajectory"]
 
 Array = NDArray[np.float64]
 
@@ -71,30 +72,79 @@ def initial_state(scenario: Scenario, controller: Controller) -> SimState:
     )
 
 
+@dataclass(frozen=True)
+class World:
+    """What the dynamics need of one scenario, or of several independent ones batched together.
+
+    Agents (and obstacles) carry a group label when several scenarios share the batch: an agent senses only its
+    own group, so every scenario evolves exactly as if simulated alone.
+    """
+
+    goals: Array  #: (N, d)
+    radii: Array  #: (N,) controller radii (body + l for unicycles)
+    obstacles_x: Array  #: (M, d)
+    obstacles_r: Array  #: (M,)
+    dt: float
+    dynamics: str
+    projection_distance: float
+    unicycle_mapping: str
+    groups: NDArray[np.int_] | None = None  #: (N,) scenario of each agent, None for one scenario
+    obstacle_groups: NDArray[np.int_] | None = None  #: (M,)
+
+    @classmethod
+    def of(cls, scenarios: Sequence[Scenario]) -> World:
+        """The world of one scenario, or of several that share dt, dimension and dynamics."""
+        first = scenarios[0]
+        same = ("dt", "dynamics", "projection_distance", "unicycle_mapping", "dim")
+        for sc in scenarios[1:]:
+            for attr in same:
+                if getattr(sc, attr) != getattr(first, attr):
+                    raise ScenarioError(f"scenarios simulated together must share {attr}: {first.name!r} has "
+                                        f"{getattr(first, attr)!r}, {sc.name!r} has {getattr(sc, attr)!r}")
+        many = len(scenarios) > 1
+        return cls(
+            goals=np.concatenate([sc.goals for sc in scenarios]) if many else first.goals,
+            radii=np.concatenate([sc.control_radii for sc in scenarios]) if many else first.control_radii,
+            obstacles_x=np.concatenate([sc.obstacles_x.reshape(-1, first.dim) for sc in scenarios]),
+            obstacles_r=np.concatenate([sc.obstacles_r for sc in scenarios]),
+            dt=first.dt, dynamics=first.dynamics, projection_distance=first.projection_distance,
+            unicycle_mapping=first.unicycle_mapping,
+            groups=np.repeat(np.arange(len(scenarios)), [sc.n_agents for sc in scenarios]) if many else None,
+            obstacle_groups=np.repeat(np.arange(len(scenarios)), [len(sc.obstacles_r) for sc in scenarios])
+            if many else None,
+        )
+
+
 def step(scenario: Scenario, state: SimState, controller: Controller) -> tuple[SimState, CommandBatch]:
     """Advance all agents by one step of ``scenario.dt``; returns the new state and the commands."""
+    return advance(World.of([scenario]), state, controller)
+
+
+def advance(world: World, state: SimState, controller: Controller) -> tuple[SimState, CommandBatch]:
+    """Advance all agents of ``world`` by one step of ``world.dt``; returns the new state and the commands."""
     p = controller.params
-    radii = scenario.control_radii
-    nb, ob = sensed(state.x, radii, p.sensing_radius, scenario.obstacles_x, scenario.obstacles_r)
-    args = (state.x, scenario.goals, radii, state.Q, state.u_last, nb, ob, scenario.obstacles_x, scenario.obstacles_r)
+    radii = world.radii
+    nb, ob = sensed(state.x, radii, p.sensing_radius, world.obstacles_x, world.obstacles_r, world.groups,
+                    world.obstacle_groups)
+    args = (state.x, world.goals, radii, state.Q, state.u_last, nb, ob, world.obstacles_x, world.obstacles_r)
     obs = gather(*args)
     if p.responsibility == "risk":  # each agent broadcasts its own risk, then every agent uses its neighbours'
         obs = gather(*args, risk=controller.risk(obs))
     cmd = controller.command_batch(obs, validate=False)
-    dt = scenario.dt
+    dt = world.dt
     Q = controller.next_rotation(state.Q, cmd, dt)
     theta = None
     if state.theta is not None:  # unwrapped angle: θ + the signed change of angle of Q
         turn = np.arctan2(Q[:, 1, 0], Q[:, 0, 0]) - np.arctan2(state.Q[:, 1, 0], state.Q[:, 0, 0])
         theta = state.theta + (turn + np.pi) % (2 * np.pi) - np.pi
     pose = None
-    if scenario.dynamics == "unicycle":
+    if world.dynamics == "unicycle":
         if state.pose is None:
             raise ValueError("a unicycle state needs its poses (use initial_state)")
-        vw = unicycle_commands(state.pose, cmd.u, scenario.projection_distance,
-                               dt if scenario.unicycle_mapping == "exact" else None)
+        vw = unicycle_commands(state.pose, cmd.u, world.projection_distance,
+                               dt if world.unicycle_mapping == "exact" else None)
         pose = _unicycle_step(state.pose, vw, dt)
-        l_ = scenario.projection_distance
+        l_ = world.projection_distance
         x = pose[:, :2] + l_ * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
     else:
         x = state.x + dt * cmd.u
@@ -201,16 +251,52 @@ def simulate(
     With ``stop_when_settled`` the run ends early once every agent is within the goal tolerance, or once no agent
     has moved more than 0.1 % of its radius over the last 100 steps (frozen); the record is then shorter.
     """
-    k = scenario.steps if steps is None else steps
-    state = initial_state(scenario, controller)
-    n, d = scenario.n_agents, scenario.dim
+    settled = (lambda xs, k: _settled(scenario, xs, k)) if stop_when_settled else None
+    return _record([scenario], controller, scenario.steps if steps is None else steps, progress, settled)[0]
+
+
+def simulate_many(
+    scenarios: Sequence[Scenario],
+    controller: Controller,
+    steps: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> list[Trajectory]:
+    """Run independent scenarios together, as one batch of agents, with one ``controller``.
+
+    Each scenario's agents sense only their own scenario, so every trajectory equals ``simulate(scenario)``
+    exactly (tests check bit-for-bit equality); what the batch shares is the per-step overhead, which dominates
+    small scenarios — e.g. the seeded trials of a sweep.  The scenarios must share dt, dimension and dynamics,
+    and, without ``steps``, their number of steps.  Each trajectory's ``wall_time_s`` is its share (by agents)
+    of the batch's wall time.
+    """
+    if not scenarios:
+        raise ScenarioError("simulate_many needs at least one scenario")
+    if steps is None:
+        counts = {sc.steps for sc in scenarios}
+        if len(counts) > 1:
+            raise ScenarioError(f"scenarios simulated together need one number of steps (got {sorted(counts)}); "
+                                f"pass steps=")
+        steps = scenarios[0].steps
+    return _record(list(scenarios), controller, steps, progress, None)
+
+
+def _record(scenarios: list[Scenario], controller: Controller, k: int, progress: Callable[[int], None] | None,
+            settled: Callable[[Array, int], bool] | None) -> list[Trajectory]:
+    world = World.of(scenarios)
+    states = [initial_state(sc, controller) for sc in scenarios]
+    state = states[0] if len(states) == 1 else SimState(
+        t=0.0, x=np.concatenate([s.x for s in states]), Q=np.concatenate([s.Q for s in states]),
+        theta=None if states[0].theta is None else np.concatenate([s.theta for s in states]),
+        u_last=np.concatenate([s.u_last for s in states]),
+        pose=None if states[0].pose is None else np.concatenate([s.pose for s in states]))
+    n, d = state.x.shape
     kr = d * (d - 1) // 2
     xs, Qs = np.empty((k + 1, n, d)), np.empty((k + 1, n, d, d))
     us, ub, om = np.empty((k, n, d)), np.empty((k, n, d)), np.empty((k, n, kr))
     delta, zeta, risk = np.empty((k, n)), np.empty((k, n)), np.empty((k, n))
     fb = np.zeros((k, n), dtype=bool)
     th = np.empty((k + 1, n)) if d == 2 else None
-    pose = np.empty((k + 1, n, 3)) if scenario.dynamics == "unicycle" else None
+    pose = np.empty((k + 1, n, 3)) if world.dynamics == "unicycle" else None
     vw = np.empty((k, n, 2)) if pose is not None else None
     xs[0], Qs[0] = state.x, state.Q
     if th is not None and state.theta is not None:
@@ -221,28 +307,33 @@ def simulate(
     for i in range(k):
         prev = state
         ub[i] = state.u_last
-        state, cmd = step(scenario, state, controller)
+        state, cmd = advance(world, state, controller)
         xs[i + 1], Qs[i + 1], us[i], om[i] = state.x, state.Q, cmd.u, cmd.omega
         delta[i], zeta[i], risk[i], fb[i] = cmd.delta, cmd.zeta, cmd.risk, cmd.fallback
         if th is not None and state.theta is not None:
             th[i + 1] = state.theta
         if pose is not None and vw is not None and state.pose is not None and prev.pose is not None:
             pose[i + 1] = state.pose
-            vw[i] = unicycle_commands(prev.pose, cmd.u, scenario.projection_distance,
-                                      scenario.dt if scenario.unicycle_mapping == "exact" else None)
+            vw[i] = unicycle_commands(prev.pose, cmd.u, world.projection_distance,
+                                      world.dt if world.unicycle_mapping == "exact" else None)
         if progress is not None:
             progress(1)
-        if stop_when_settled and _settled(scenario, xs, i + 1):
+        if settled is not None and settled(xs, i + 1):
             k = i + 1
             break
     wall = time.perf_counter() - start
-    xs, Qs, us, ub, om = xs[: k + 1], Qs[: k + 1], us[:k], ub[:k], om[:k]
-    delta, zeta, risk, fb = delta[:k], zeta[:k], risk[:k], fb[:k]
-    th = None if th is None else th[: k + 1]
-    pose = None if pose is None else pose[: k + 1]
-    vw = None if vw is None else vw[:k]
-    return Trajectory(
-        scenario=scenario, method=controller.method, params=controller.params.to_dict(),
-        t=scenario.dt * np.arange(k + 1, dtype=float), x=xs, u=us, u_broadcast=ub, Q=Qs, theta=th, omega=om,
-        delta=delta, zeta=zeta, risk=risk, fallback=fb, pose=pose, vw=vw, wall_time_s=wall,
-    )
+    out = []
+    lo = 0
+    own = (lambda a: a) if len(scenarios) == 1 else np.ascontiguousarray  # a trajectory owns its arrays
+    for sc in scenarios:
+        g = slice(lo, lo + sc.n_agents)
+        lo += sc.n_agents
+        out.append(Trajectory(
+            scenario=sc, method=controller.method, params=controller.params.to_dict(),
+            t=world.dt * np.arange(k + 1, dtype=float), x=own(xs[: k + 1, g]), u=own(us[:k, g]),
+            u_broadcast=own(ub[:k, g]), Q=own(Qs[: k + 1, g]), theta=None if th is None else own(th[: k + 1, g]),
+            omega=own(om[:k, g]), delta=own(delta[:k, g]), zeta=own(zeta[:k, g]), risk=own(risk[:k, g]),
+            fallback=own(fb[:k, g]), pose=None if pose is None else own(pose[: k + 1, g]),
+            vw=None if vw is None else own(vw[:k, g]), wall_time_s=wall * sc.n_agents / n,
+        ))
+    return out

@@ -17,6 +17,8 @@ from .batched import PARALLEL_MIN, chunks
 
 __all__ = ["within_reach"]
 
+_NO_GROUPS = np.zeros(0, dtype=np.int64)
+
 #: the grid gets at most this many cells per disc (then the cells are widened)
 _CELLS_PER_POINT = 4
 #: room for this many neighbours per row in the first pass (a second pass makes room for more)
@@ -52,12 +54,15 @@ def _bin(p: np.ndarray, cell: float, lo: np.ndarray, dims: np.ndarray
 
 
 @njit(cache=True, parallel=True)
-def _query(x: np.ndarray, p: np.ndarray, rad: np.ndarray, rs: float, self_search: bool, cell: float,
-           lo: np.ndarray, dims: np.ndarray, order: np.ndarray, start: np.ndarray, strides: np.ndarray,
-           out: np.ndarray, count: np.ndarray, chunks: int) -> None:
-    """Count the discs within reach of each query point and store the first ``out.shape[1]`` of them, ascending."""
+def _query(x: np.ndarray, p: np.ndarray, rad: np.ndarray, rs: float, self_search: bool, gx: np.ndarray,
+           gp: np.ndarray, cell: float, lo: np.ndarray, dims: np.ndarray, order: np.ndarray, start: np.ndarray,
+           strides: np.ndarray, out: np.ndarray, count: np.ndarray, chunks: int) -> None:
+    """Count the discs within reach of each query point and store the first ``out.shape[1]`` of them, ascending.
+
+    Only discs of the query's own group count (gx (N,), gp (M,); empty arrays: one group)."""
     n, d = x.shape
     cap = out.shape[1]
+    grouped = gx.shape[0] > 0
     for ch in prange(chunks):
         lo_c = np.empty(d, dtype=np.int64)
         hi_c = np.empty(d, dtype=np.int64)
@@ -80,7 +85,7 @@ def _query(x: np.ndarray, p: np.ndarray, rad: np.ndarray, rs: float, self_search
                         k += cur[a] * strides[a]
                     for t in range(start[k], start[k + 1]):
                         j = order[t]
-                        if self_search and j == i:
+                        if (self_search and j == i) or (grouped and gp[j] != gx[i]):
                             continue
                         s = 0.0
                         for a in range(d):
@@ -104,18 +109,46 @@ def _query(x: np.ndarray, p: np.ndarray, rad: np.ndarray, rs: float, self_search
             count[i] = cnt
 
 
-def within_reach(x: NDArray[np.float64], p: NDArray[np.float64], rad: NDArray[np.float64], rs: float,
-                 self_search: bool) -> NDArray[np.int_]:
+@njit(cache=True)
+def _same_group(gx: np.ndarray, gp: np.ndarray, self_search: bool) -> np.ndarray:
+    """Every disc of the query's own group, ascending, padded with −1 (N, K)."""
+    n, m = gx.shape[0], gp.shape[0]
+    count = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        for j in range(m):
+            if gp[j] == gx[i] and not (self_search and j == i):
+                count[i] += 1
+    out = np.full((n, count.max() if n else 0), -1, dtype=np.int64)
+    for i in range(n):
+        c = 0
+        for j in range(m):
+            if gp[j] == gx[i] and not (self_search and j == i):
+                out[i, c] = j
+                c += 1
+    return out
+
+
+def within_reach(x: NDArray[np.float64], p: NDArray[np.float64], rad: NDArray[np.float64], rs: float | None,
+                 self_search: bool, groups: NDArray[np.int_] | None = None,
+                 p_groups: NDArray[np.int_] | None = None) -> NDArray[np.int_]:
     """Indices (N, K) of the discs within reach of each query point, ascending per row, padded with −1.
 
     Args:
-        x: query points (N, d).  p, rad: disc centres (M, d) and radii (M,).  rs: reach r_s ≥ 0 beyond the disc.
+        x: query points (N, d).  p, rad: disc centres (M, d) and radii (M,).
+        rs: reach r_s ≥ 0 beyond the disc, or None for every disc (of the group).
         self_search: the discs are the query points themselves (``p is x``): a point never finds itself.
+        groups, p_groups: group labels (N,), (M,) of separate worlds (independent runs batched together): a
+            query finds only discs of its own group.  None: one world.
     """
     n, d = x.shape
     m = p.shape[0]
     if n == 0 or m == 0:
         return np.full((n, 0), -1, dtype=np.int64)
+    gx = _NO_GROUPS if groups is None else np.ascontiguousarray(groups, dtype=np.int64)
+    gp = _NO_GROUPS if p_groups is None else np.ascontiguousarray(p_groups, dtype=np.int64)
+    if rs is None:
+        return _same_group(gx if groups is not None else np.zeros(n, np.int64),
+                           gp if p_groups is not None else np.zeros(m, np.int64), self_search)
     lo = p.min(axis=0)
     extent = p.max(axis=0) - lo
     cell = max(float(rs + rad.max()), 1e-12 * (1.0 + float(extent.max())))
@@ -125,7 +158,7 @@ def within_reach(x: NDArray[np.float64], p: NDArray[np.float64], rad: NDArray[np
     order, start, strides = _bin(np.ascontiguousarray(p), cell, lo, dims)
     count = np.empty(n, dtype=np.int64)
     args = (np.ascontiguousarray(x), np.ascontiguousarray(p), np.ascontiguousarray(rad, dtype=float), float(rs),
-            self_search, cell, lo, dims, order, start, strides)
+            self_search, gx, gp, cell, lo, dims, order, start, strides)
     workers = chunks(n) if n >= PARALLEL_MIN else 1
     out = np.empty((n, _FIRST_GUESS), dtype=np.int64)
     _query(*args, out, count, workers)
