@@ -43,10 +43,19 @@ def chunks(n_qp: int) -> int:
 
 @njit(cache=True)
 def workspace(m: int, n: int) -> tuple:
-    """Scratch arrays for :func:`solve_one` on QPs with at most m rows and n variables."""
-    return (np.empty((m, n)), np.empty(m), np.empty(m), np.empty(m, dtype=np.int64),
-            np.empty((n, n)), np.empty((n + 1, n + 1)), np.empty(n + 1), np.empty(n + 1, dtype=np.int64),
-            np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1))
+    """Scratch arrays for :func:`solve_one` on QPs with at most m rows and n variables (two allocations, views)."""
+    f = np.empty(m * (n + 2) + n * n + (n + 1) * (n + 1) + 5 * n + 3)
+    ints = np.empty(m + n + 1, dtype=np.int64)
+    o = m * (n + 2)
+    M = f[:m * n].reshape((m, n))
+    c, scale = f[m * n:m * (n + 1)], f[m * (n + 1):o]
+    Qb = f[o:o + n * n].reshape((n, n))
+    o += n * n
+    R = f[o:o + (n + 1) * (n + 1)].reshape((n + 1, n + 1))
+    o += (n + 1) * (n + 1)
+    lam, y, zd, w, r = f[o:o + n + 1], f[o + n + 1:o + 2 * n + 1], f[o + 2 * n + 1:o + 3 * n + 1], \
+        f[o + 3 * n + 1:o + 4 * n + 2], f[o + 4 * n + 2:o + 5 * n + 3]
+    return M, c, scale, ints[:m], Qb, R, lam, ints[m:], y, zd, w, r
 
 
 @njit(cache=True)

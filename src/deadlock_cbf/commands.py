@@ -22,9 +22,9 @@ class Command:
         u: velocity command (d,) [length/s].  omega: rotation rate (k,) [rad/s].
         delta: CLF slack (NaN on fallback).  zeta: indicator ζ_i.  risk: R_i.
         fallback: True if the fallback u = 0, ω = ω_c (Remark 3) was applied.
-        active: which rows held with equality: ``{"clf": bool, "cbf": (K,), "aux": (K,), "bounds": (2d,)}``
-            where K orders the sensed neighbours first, then the obstacles.
-        aux_present: (K,) which auxiliary rows were in the QP.
+        row_active: (m,) which rows of the agent's QP held with equality (none on fallback).
+        row_present: (m,) which rows were in the QP.
+        layout: where each family of rows sits (see :class:`~deadlock_cbf.qp.RowLayout`).
     """
 
     u: Array
@@ -33,8 +33,21 @@ class Command:
     zeta: float
     risk: float
     fallback: bool
-    active: dict[str, NDArray[np.bool_] | bool]
-    aux_present: NDArray[np.bool_]
+    row_active: NDArray[np.bool_]
+    row_present: NDArray[np.bool_]
+    layout: RowLayout
+
+    @property
+    def active(self) -> dict[str, NDArray[np.bool_] | bool]:
+        """Active rows by family: ``{"clf": bool, "cbf": (K,), "aux": (K,), "bounds": (2d,)}``, where K orders
+        the sensed neighbours first, then the obstacles."""
+        lay, act = self.layout, self.row_active
+        return {"clf": bool(act[lay.clf]), "cbf": act[lay.cbf], "aux": act[lay.aux], "bounds": act[lay.bounds]}
+
+    @property
+    def aux_present(self) -> NDArray[np.bool_]:
+        """(K,) which auxiliary rows were in the QP."""
+        return self.row_present[self.layout.aux]
 
 
 @dataclass
@@ -54,11 +67,8 @@ class CommandBatch:
     axis: Array | None = None  #: (N, k) rotation axis of each agent's scalar rate (roundabout, 3D)
 
     def __getitem__(self, i: int) -> Command:
-        lay = self.layout
-        act = self.active[i]
         return Command(
             u=self.u[i], omega=self.omega[i], delta=float(self.delta[i]), zeta=float(self.zeta[i]),
-            risk=float(self.risk[i]), fallback=bool(self.fallback[i]),
-            active={"clf": bool(act[lay.clf]), "cbf": act[lay.cbf], "aux": act[lay.aux], "bounds": act[lay.bounds]},
-            aux_present=self.row_mask[i, lay.aux],
+            risk=float(self.risk[i]), fallback=bool(self.fallback[i]), row_active=self.active[i],
+            row_present=self.row_mask[i], layout=self.layout,
         )

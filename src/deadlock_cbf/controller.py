@@ -85,6 +85,13 @@ class Controller:
         self.measure: DeadlockMeasure = measure if measure is not None else PairwiseCollinearity()
         self.formulation: Formulation = FORMULATIONS[self.params.formulation]()
 
+    def __setattr__(self, name: str, value: object) -> None:
+        super().__setattr__(name, value)
+        if name in ("method", "params", "clf", "barrier", "measure", "solver"):
+            self.__dict__.pop("_packed", None)  # the compiled path's view of this controller is stale
+        if name == "params" and isinstance(value, Params):  # the formulation follows the parameters
+            super().__setattr__("formulation", FORMULATIONS[value.formulation]())
+
     # ------------------------------------------------------------------ risk and commands
     def risk(self, obs: ObservationBatch) -> Array:
         """The risk R_i (N,) of each agent, as it would broadcast it (Eq. 17 for the paper formulation)."""

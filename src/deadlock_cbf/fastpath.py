@@ -55,15 +55,17 @@ def _kernel_serial(x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, oma
 
 
 @njit(cache=True)
-def _single(x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, center, method, form, P, ub, rotates,
-            omega_c, tol, u, omega, active, row_mask):
+def _single(x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, center, P, out, rows):
     """One agent's command from its own observation arrays: rows, solve, active rows and the Remark 3 fallback.
 
-    u (d,), ω (k,), the active rows (m,) and the present rows (m,) go into the given arrays (fresh ones per
-    call: returning arrays from compiled code costs more than passing them in); returns (δ, ζ, R, fallback, status).
+    P: :func:`packed` parameters followed by (method, formulation, u bound, rotates, ω_c, active tolerance).
+    u (d,) and ω (k,) go into ``out`` (d + k,), the active and the present rows into ``rows`` (2, m) — arrays
+    passed in, since returning arrays from compiled code costs more; returns (δ, ζ, R, fallback, status).
     """
-    m, nv = active.shape[0], u.shape[0] + omega.shape[0] + 1
+    method, form, ub, rotates, omega_c, tol = int(P[22]), int(P[23]), P[24], P[25] > 0.5, P[26], P[27]
     d = x.shape[0]
+    u, omega, active, row_mask = out[:d], out[d:], rows[0], rows[1]
+    m, nv = rows.shape[1], out.shape[0] + 1
     kn = nx.shape[0]
     k_oth = kn + ox.shape[0]
     X, G, U = np.empty((1, d)), np.empty((1, d)), np.empty((1, d))
@@ -120,19 +122,18 @@ class _Packed(NamedTuple):
     rotates: bool
     omega_c: float
     risk_weights: bool  #: responsibility "risk": needs the neighbours' broadcast risks
+    P_single: np.ndarray  #: P followed by the settings :func:`_single` takes
 
 
 def packed(ctl: Controller, d: int) -> _Packed | None:
     """The kernels' view of ``ctl`` in dimension d, or None where the fast path does not cover it.
 
     Covered: the default certificates (the paper's V_q, h and D), d ∈ {2, 3}.  The result is cached on the
-    controller and recomputed whenever its method, parameters or certificates are replaced.
+    controller, which drops it whenever its method, parameters or certificates are replaced.
     """
-    key = (ctl.method, ctl.params, ctl.clf, ctl.barrier, ctl.measure, d)
-    cache: dict = ctl.__dict__.setdefault("_packed", {})
-    hit = cache.get(d)
-    if hit is not None and hit[0] == key:  # identical objects compare equal at once
-        return hit[1]
+    cache: dict = ctl.__dict__.setdefault("_packed", {})  # dropped by Controller.__setattr__ on any change
+    if d in cache:
+        return cache[d]
     ok = (d in (2, 3) and type(ctl.clf) is RotatedQuadraticCLF and ctl.clf.P is None
           and type(ctl.barrier) is DistanceBarrier and type(ctl.measure) is PairwiseCollinearity)
     out = None
@@ -146,8 +147,10 @@ def packed(ctl: Controller, d: int) -> _Packed | None:
         out = _Packed(P=P, center=ctl.rotation_center(d) if form == 0 else np.zeros(d),
                       method=_METHOD[ctl.method], form=form, u_bound=-1.0 if p.u_max is None else float(p.u_max),
                       rotates=ctl.method != "clf-cbf", omega_c=float(p.omega_c),
-                      risk_weights=p.responsibility == "risk")
-    cache[d] = (key, out)
+                      risk_weights=p.responsibility == "risk",
+                      P_single=np.concatenate([P, [_METHOD[ctl.method], form, -1.0 if p.u_max is None else p.u_max,
+                                                   ctl.method != "clf-cbf", p.omega_c, ACTIVE_TOL]]))
+    cache[d] = out
     return out
 
 
@@ -157,10 +160,10 @@ def supported(ctl: Controller, d: int) -> bool:
 
 
 @lru_cache(maxsize=256)
-def _layout(k_oth: int, d: int, bounded: bool, form: int) -> tuple[RowLayout, slice, slice, slice, int, int]:
-    """The row layout and its slices (cbf, aux, bounds), rows and variables."""
+def _layout(k_oth: int, d: int, bounded: bool, form: int) -> tuple[RowLayout, int, int]:
+    """The row layout, its number of rows and of variables."""
     lay = RowLayout(n_others=k_oth, dim=d, n_rot=1 if d == 2 else 3, bounded=bounded, n_extra=(4 + 2 * d) * form)
-    return lay, lay.cbf, lay.aux, lay.bounds, lay.n_rows, lay.n_vars
+    return lay, lay.n_rows, lay.n_vars
 
 
 def command_one(ctl: Controller, o: Observation) -> Command | None:
@@ -172,19 +175,16 @@ def command_one(ctl: Controller, o: Observation) -> Command | None:
     nx = o.neighbor_x
     if pk is None or (pk.risk_weights and nx.shape[0] and o.neighbor_risk is None):  # type: ignore[union-attr]
         return None
-    _, cbf, aux, bounds, m, nv = _layout(nx.shape[0] + o.obstacle_x.shape[0], d, pk.u_bound > 0.0,  # type: ignore
-                                    pk.form)
+    lay, m, nv = _layout(nx.shape[0] + o.obstacle_x.shape[0], d, pk.u_bound > 0.0, pk.form)  # type: ignore
     nrisk = o.neighbor_risk if o.neighbor_risk is not None else _NO_RISK
-    u, omega, active, mask = np.empty(d), np.empty(nv - d - 1), np.empty(m, dtype=np.bool_), np.empty(m, dtype=np.bool_)
+    out, rows = np.empty(nv - 1), np.empty((2, m), dtype=np.bool_)
     delta, zeta, risk, fallback, status = _single(
-        o.x, o.goal, float(o.radius), o.Q, o.u_last, nx, o.neighbor_radius, o.neighbor_u, nrisk, o.obstacle_x,
-        o.obstacle_radius, pk.center, pk.method, pk.form, pk.P, pk.u_bound, pk.rotates, pk.omega_c, ACTIVE_TOL,
-        u, omega, active, mask)
+        o.x, o.goal, o.radius, o.Q, o.u_last, nx, o.neighbor_radius, o.neighbor_u, nrisk, o.obstacle_x,
+        o.obstacle_radius, pk.center, pk.P_single, out, rows)
     if status == FAILED:
         return None
-    return Command(u=u, omega=omega, delta=delta, zeta=zeta, risk=risk, fallback=fallback,
-                   active={"clf": bool(active[0]), "cbf": active[cbf], "aux": active[aux], "bounds": active[bounds]},
-                   aux_present=mask[aux])
+    return Command(u=out[:d], omega=out[d:], delta=delta, zeta=zeta, risk=risk, fallback=fallback,
+                   row_active=rows[0], row_present=rows[1], layout=lay)
 
 
 _NO_RISK = np.zeros(0)

@@ -49,16 +49,27 @@ def agent_rows(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omas
             A[i, r_, cc] = 0.0
     xi = x[i]
     ri = radius[i]
+    # one scratch allocation, carved into views (small allocations dominate at this size)
+    buf = np.empty(K * (d + 2) + d * (d + kr + 7) + kr + 27)
+    hs, rs2 = buf[0:K], buf[K:2 * K]
+    bs = buf[2 * K:K * (d + 2)].reshape((K, d))
+    o = K * (d + 2)
+    cen, ctr, rel, ey, av, col, col2 = buf[o:o + d], buf[o + d:o + 2 * d], buf[o + 2 * d:o + 3 * d], \
+        buf[o + 3 * d:o + 4 * d], buf[o + 4 * d:o + 5 * d], buf[o + 5 * d:o + 6 * d], buf[o + 6 * d:o + 7 * d]
+    o += 7 * d
+    Qi = buf[o:o + d * d].reshape((d, d))
+    dga = buf[o + d * d:o + d * (d + kr)].reshape((d, kr))  # ∂a/∂ω = 2 O(rel) − O(a)
+    o += d * (d + kr)
+    dvq, axis, hd, ref = buf[o:o + kr], buf[o + kr:o + kr + 3], buf[o + kr + 3:o + kr + 6], buf[o + kr + 6:o + kr + 9]
+    Kx = buf[o + kr + 9:o + kr + 18].reshape((3, 3))
+    K2 = buf[o + kr + 18:o + kr + 27].reshape((3, 3))
     # barrier terms, risk ---------------------------------------------------------------
-    hs = np.empty(K)
-    bs = np.empty((K, d))
-    rs2 = np.empty(K)
     tsum = 0.0
     tmax = -np.inf
     cnt = 0
     wmax = 0.0
     wsum = 0.0
-    cen = np.zeros(d)
+    cen[:] = 0.0
     for j in range(K):
         rsum = ri + orad[i, j]
         rs2[j] = rsum * rsum
@@ -105,11 +116,9 @@ def agent_rows(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omas
     zeta_o[i] = zeta
     risk_o[i] = risk
     # rotation and CLF terms ---------------------------------------------------------------
-    Qi = np.empty((d, d))
-    ctr = np.empty(d)
     scale = 1.0
     theta = 0.0
-    axis = np.zeros(3)
+    axis[:] = 0.0
     if form == 0:
         for a in range(d):
             ctr[a] = center[a]
@@ -130,10 +139,9 @@ def agent_rows(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omas
             Qi[0, 0], Qi[0, 1], Qi[1, 0], Qi[1, 1] = cs, -sn, sn, cs
         else:
             nrm = np.sqrt(dist2)
-            hd = np.empty(3)
             for a in range(3):
                 hd[a] = (goal[i, a] - xi[a]) / nrm if nrm > 1e-12 else (1.0 if a == 0 else 0.0)
-            ref = np.zeros(3)
+            ref[:] = 0.0
             if abs(hd[2]) > 0.95:
                 ref[0] = 1.0
             else:
@@ -146,26 +154,28 @@ def agent_rows(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omas
             nn = np.sqrt(nn)
             for a in range(3):
                 axis[a] /= nn
-            Kx = np.zeros((3, 3))
+            Kx[:] = 0.0
             Kx[0, 1], Kx[0, 2], Kx[1, 0], Kx[1, 2], Kx[2, 0], Kx[2, 1] = -axis[2], axis[1], axis[2], -axis[0], \
                 -axis[1], axis[0]
-            K2 = Kx @ Kx
+            for a in range(3):
+                for bb in range(3):
+                    s = 0.0
+                    for cc in range(3):
+                        s += Kx[a, cc] * Kx[cc, bb]
+                    K2[a, bb] = s
             sn, cs = np.sin(theta), np.cos(theta)
             for a in range(3):
                 for bb in range(3):
                     Qi[a, bb] = (1.0 if a == bb else 0.0) + sn * Kx[a, bb] + (1.0 - cs) * K2[a, bb]
             for a in range(3):
                 axis_o[i, a] = axis[a]
-    rel = np.empty(d)
     for a in range(d):
         rel[a] = xi[a] - ctr[a]
-    ey = np.empty(d)
     for a in range(d):
         s = ctr[a] - goal[i, a]
         for bb in range(d):
             s += Qi[a, bb] * rel[bb]
         ey[a] = s
-    av = np.empty(d)
     V = 0.0
     Vq = 0.0
     for a in range(d):
@@ -175,10 +185,7 @@ def agent_rows(i, x, goal, radius, Q, u_last, ox, orad, ou, orisk, ostatic, omas
         av[a] = 2.0 * s
         V += (xi[a] - goal[i, a]) ** 2
         Vq += ey[a] * ey[a]
-    dvq = np.zeros(kr)
-    dga = np.empty((d, kr))  # ∂a/∂ω = 2 O(rel) − O(a)
-    col = np.empty(d)
-    col2 = np.empty(d)
+    dvq[:] = 0.0
     for lc in range(kr):
         _o_apply(rel, lc, d, col)
         _o_apply(av, lc, d, col2)
