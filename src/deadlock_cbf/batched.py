@@ -173,7 +173,10 @@ def solve_one(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: 
               z_out: np.ndarray, lam_out: np.ndarray, ws: tuple) -> int:
     """One QP: z into z_out (n,), multipliers of the original rows into lam_out (m,); returns the status."""
     m, n = A.shape
-    M, c, scale, rows = ws[0], ws[1], ws[2], ws[3]
+    M, c, scale, rows, isq, fh = ws[0], ws[1], ws[2], ws[3], ws[10], ws[11]
+    for a in range(n):  # ws[10], ws[11] are free until the solve starts
+        isq[a] = 1.0 / np.sqrt(H[a])
+        fh[a] = f[a] / H[a]
     cnt = 0
     for j in range(m):
         lam_out[j] = 0.0
@@ -182,10 +185,10 @@ def solve_one(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: 
         nrm = 0.0
         cj = b[j]
         for a in range(n):
-            g = A[j, a] / np.sqrt(H[a])
+            g = A[j, a] * isq[a]
             M[cnt, a] = g
             nrm += g * g
-            cj += A[j, a] * f[a] / H[a]
+            cj += A[j, a] * fh[a]
         nrm = np.sqrt(nrm)
         if nrm <= 1e-300:
             if cj < 0.0:

@@ -4,9 +4,11 @@ Everything is measured in one run on the same instances; each figure is a median
 package is missing (``pip install 'deadlock-cbf[bench]'``) are reported as skipped.
 
 1. per-agent solve of the QP of Eq. 20 (paper formulation, ζ = 1, one auxiliary row per neighbour) for 3, 11 and
-   49 neighbours: the project's batched kernel (per agent), its per-agent interface ``Controller.command``, daqp's
-   native API, qpsolvers + OSQP (the authors' stack), qpsolvers + daqp, cvxpy with Parameters, cvxopt;
-   with the largest deviation of each route's command from a tight reference (clarabel, tolerances 1e-12);
+   49 neighbours: the project's compiled kernel given the rows (like every peer; 40 agents per call), its batched
+   rows + solve, its per-robot interface ``Controller.command`` (alone, and with the construction and validation
+   of the ``Observation``), daqp's native API, qpsolvers + OSQP (the authors' stack), qpsolvers + daqp, cvxpy with
+   Parameters, cvxopt; with the largest deviation of each route's command from a tight reference (clarabel,
+   tolerances 1e-12);
 2. a whole ``adaptive`` step with N = 1000 (sensing radius: ≈ 10 neighbours): the project's batched step against
    a per-agent loop over each peer (the loop's solve time measured on a subset of agents and scaled to N);
 3. scaling of the full step from N = 10 to 10 000, with the exponent fitted between 1 000 and 10 000.
@@ -21,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from .batched import solve_qp_batch
 from .controller import Controller
 from .observation import Observation
 from .params import preset
@@ -33,6 +36,9 @@ from .simulator import initial_state, step
 __all__ = ["run_bench", "format_report"]
 
 Array = np.ndarray
+
+#: the route the per-agent ratios are taken against (like the peers, it is given the QP rows)
+SOLVE_ONLY = "deadlock-cbf kernel, rows given (solve only)"
 
 
 def _median_time(fn: Callable[[], Any], repeat: int = 7, number: int = 1) -> float:
@@ -79,7 +85,8 @@ def _take(obs: Any, idx: Array) -> Any:
     return ObservationBatch(**{f: getattr(obs, f)[idx] for f in obs.__dataclass_fields__})
 
 
-Solve = Callable[[Array, Array, Array, Array], Any]
+#: a peer's solve of min ½zᵀHz + fᵀz s.t. Az ≤ b, given (dense H, f, A, b, lower bounds of Az, daqp senses)
+Solve = Callable[[Array, Array, Array, Array, Array, Array], Any]
 
 
 def _peer_solvers() -> dict[str, Solve | None]:
@@ -89,19 +96,19 @@ def _peer_solvers() -> dict[str, Solve | None]:
     if have["daqp"]:
         import daqp
 
-        peers["daqp native"] = lambda H, f, A, b: daqp.solve(np.diag(H), f, A, b)[0]
+        peers["daqp native"] = lambda H, f, A, b, lo, sense: daqp.solve(H, f, A, b, lo, sense)[0]
     else:
         peers["daqp native"] = None
     if have["qpsolvers"] and have["osqp"]:
         import qpsolvers
 
-        peers["qpsolvers + OSQP"] = lambda H, f, A, b: qpsolvers.solve_qp(np.diag(H), f, A, b, solver="osqp")
+        peers["qpsolvers + OSQP"] = lambda H, f, A, b, *_: qpsolvers.solve_qp(H, f, A, b, solver="osqp")
     else:
         peers["qpsolvers + OSQP"] = None
     if have["qpsolvers"] and have["daqp"]:
         import qpsolvers
 
-        peers["qpsolvers + daqp"] = lambda H, f, A, b: qpsolvers.solve_qp(np.diag(H), f, A, b, solver="daqp")
+        peers["qpsolvers + daqp"] = lambda H, f, A, b, *_: qpsolvers.solve_qp(H, f, A, b, solver="daqp")
     else:
         peers["qpsolvers + daqp"] = None
     peers["cvxpy (Parameters)"] = _cvxpy_route() if have["cvxpy"] else None
@@ -111,8 +118,8 @@ def _peer_solvers() -> dict[str, Solve | None]:
 
         cvs.options["show_progress"] = False
 
-        def _cvxopt(H: Array, f: Array, A: Array, b: Array) -> Array:
-            sol = cvs.qp(cvxopt.matrix(np.diag(H)), cvxopt.matrix(f), cvxopt.matrix(A), cvxopt.matrix(b))
+        def _cvxopt(H: Array, f: Array, A: Array, b: Array, *_: Array) -> Array:
+            sol = cvs.qp(cvxopt.matrix(H), cvxopt.matrix(f), cvxopt.matrix(A), cvxopt.matrix(b))
             return np.array(sol["x"]).ravel()
 
         peers["cvxopt solvers.qp"] = _cvxopt
@@ -121,12 +128,12 @@ def _peer_solvers() -> dict[str, Solve | None]:
     return peers
 
 
-def _cvxpy_route() -> Callable[[Array, Array, Array, Array], Array]:
+def _cvxpy_route() -> Solve:
     import cvxpy as cp
 
     cache: dict[tuple[int, int], Any] = {}
 
-    def solve(H: Array, f: Array, A: Array, b: Array) -> Array:
+    def solve(H: Array, f: Array, A: Array, b: Array, *_: Array) -> Array:
         key = A.shape
         if key not in cache:  # a Parameter-based problem per shape, re-solved with new data (typical research code)
             z = cp.Variable(A.shape[1])
@@ -135,7 +142,7 @@ def _cvxpy_route() -> Callable[[Array, Array, Array, Array], Array]:
             prob = cp.Problem(cp.Minimize(0.5 * cp.sum(cp.multiply(Hs, cp.square(z))) + fp @ z), [Ap @ z <= bp])
             cache[key] = (prob, z, Hs, fp, Ap, bp)
         prob, z, Hs, fp, Ap, bp = cache[key]
-        Hs.value, fp.value, Ap.value, bp.value = H, f, A, b
+        Hs.value, fp.value, Ap.value, bp.value = np.diag(H), f, A, b
         prob.solve(solver=cp.CLARABEL if "CLARABEL" in cp.installed_solvers() else None)
         return np.asarray(z.value)
 
@@ -155,6 +162,13 @@ def _rows(qp: QPBatch, i: int) -> tuple[Array, Array, Array, Array]:
     return qp.H[i], qp.f[i], qp.A[i, m], qp.b[i, m]
 
 
+def _peer_args(qp: QPBatch, i: int) -> tuple[Array, ...]:
+    """Agent i's QP as the peers take it, prepared once outside the timing: dense H, f, A, b, −∞ lower bounds of
+    Az and daqp's constraint senses (so that daqp's native call does no conversion)."""
+    H, f, A, b = _rows(qp, i)
+    return (np.diag(H), f, np.ascontiguousarray(A), b, np.full(b.shape, -1e30), np.zeros(b.shape, dtype=np.int32))
+
+
 def per_agent(ks: tuple[int, ...] = (3, 11, 49), count: int = 40) -> dict[str, Any]:
     """Median µs per agent-solve and max |Δu| against the tight reference, per route and neighbour count."""
     peers = _peer_solvers()
@@ -165,24 +179,36 @@ def per_agent(ks: tuple[int, ...] = (3, 11, 49), count: int = 40) -> dict[str, A
         row: dict[str, Any] = {}
         fast = ctl.command_batch(obs, validate=False)
         valid = np.isfinite(ref[:, 0]) & ~fast.fallback  # a solvable QP, no Remark-3 fallback
-        row["deadlock-cbf batched kernel"] = (
-            _median_time(lambda: ctl.command_batch(obs, validate=False)) / count * 1e6,
+        z, _, _ = solve_qp_batch(qp.H, qp.f, qp.A, qp.b, qp.mask)
+        row[SOLVE_ONLY] = (
+            _median_time(lambda: solve_qp_batch(qp.H, qp.f, qp.A, qp.b, qp.mask), number=20) / count * 1e6,
+            float(np.max(np.abs(z[valid, :2] - ref[valid, :2]), initial=0.0)),
+        )
+        row["deadlock-cbf batched rows + solve"] = (
+            _median_time(lambda: ctl.command_batch(obs, validate=False), number=20) / count * 1e6,
             float(np.max(np.abs(fast.u[valid] - ref[valid, :2]), initial=0.0)),
         )
         row["instances compared (solvable, no fallback)"] = (float(valid.sum()), float(count))
-        o = _observation(obs, 0)
+        i0 = int(np.flatnonzero(valid)[0]) if valid.any() else 0
+        o = _observation(obs, i0)
         cmd = ctl.command(o)
-        row["deadlock-cbf Controller.command"] = (_median_time(lambda: ctl.command(o), number=20) * 1e6,
-                                                  float(np.max(np.abs(cmd.u - ref[0, :2]))))
+        err = float(np.max(np.abs(cmd.u - ref[i0, :2])))
+        row["deadlock-cbf Controller.command (one robot)"] = (
+            _median_time(lambda: ctl.command(o), number=200) * 1e6, err)
+        fields = {f: getattr(o, f) for f in ("x", "goal", "radius", "Q", "u_last", "neighbor_x", "neighbor_radius",
+                                             "neighbor_u")}
+        row["deadlock-cbf Observation(...) + Controller.command"] = (
+            _median_time(lambda: ctl.command(Observation(**fields)), number=200) * 1e6, err)
         for name, fn in peers.items():
             if fn is None:
                 row[name] = None
                 continue
-            sols = [_as_solution(fn(*_rows(qp, i)), qp.H.shape[1]) for i in range(count)]
+            args = [_peer_args(qp, i) for i in range(count)]
+            sols = [_as_solution(fn(*a), qp.H.shape[1]) for a in args]
             errs = np.array([np.max(np.abs(s[:2] - r[:2])) for s, r, ok in zip(sols, ref, valid) if ok])
             err = float(np.max(errs, initial=0.0))  # NaN when some solve failed: reported, not hidden
             sub = range(min(count, 10))
-            t = _median_time(lambda: [fn(*_rows(qp, i)) for i in sub], repeat=5) / len(sub)
+            t = _median_time(lambda: [fn(*args[i]) for i in sub], repeat=5) / len(sub)
             row[name] = (t * 1e6, err)
         out[str(k)] = row
     return out
@@ -245,7 +271,8 @@ def step_vs_loops(n: int = 1000, subset: int = 50) -> dict[str, Any]:
             out[name] = None
             continue
         idx = range(subset)
-        t = _median_time(lambda: [fn(*_rows(qp, i)) for i in idx], repeat=3) / subset
+        args = [_peer_args(qp, i) for i in idx]
+        t = _median_time(lambda: [fn(*a) for a in args], repeat=3) / subset
         out[name] = build + t * n * 1e3
     return out
 
@@ -269,7 +296,7 @@ def format_report(res: dict[str, Any]) -> str:
              "[max |Δu| vs clarabel at 1e-12]:"]
     ks = list(res["per_agent_us"])
     names = [n for n in res["per_agent_us"][ks[0]] if not n.startswith("instances")]
-    base = {k: res["per_agent_us"][k]["deadlock-cbf batched kernel"][0] for k in ks}
+    base = {k: res["per_agent_us"][k][SOLVE_ONLY][0] for k in ks}
     lines.append("| route | " + " | ".join(f"{k} neighbours" for k in ks) + " |")
     lines.append("|---" * (len(ks) + 1) + "|")
     for name in names:

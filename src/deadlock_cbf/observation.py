@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InvalidInputError
@@ -30,26 +31,48 @@ def as_array(name: str, value: ArrayLike, shape: tuple[int | None, ...]) -> Arra
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise InvalidInputError(f"{name} must be numeric. Got: {value!r}") from None
-    if arr.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, arr.shape)):
+    got = arr.shape
+    ok = len(got) == len(shape)
+    if ok:
+        for s, n in zip(shape, got):
+            if s is not None and s != n:
+                ok = False
+    if not ok:
         want = "(" + ", ".join("·" if s is None else str(s) for s in shape) + ")"
-        raise InvalidInputError(f"{name} must have shape {want}. Got shape {arr.shape}")
+        raise InvalidInputError(f"{name} must have shape {want}. Got shape {got}")
     check_finite(name, arr)
     return arr
 
 
+@njit(cache=True)
+def _all_finite(flat: Array) -> bool:
+    for v in flat:
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _all_positive(flat: Array) -> bool:
+    for v in flat:
+        if not v > 0.0:
+            return False
+    return True
+
+
 def check_finite(name: str, arr: Array) -> None:
     """Raise :class:`InvalidInputError` naming the first non-finite entry of ``arr``."""
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise InvalidInputError(f"{name} must be finite. Got {name}[{idx}] = {arr[idx]!r}")
+    if _all_finite(arr.reshape(-1)):  # the common case, compiled: NumPy's reductions cost µs on tiny arrays
+        return
+    idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+    raise InvalidInputError(f"{name} must be finite. Got {name}[{idx}] = {arr[idx]!r}")
 
 
 def _check_radius(name: str, r: Array) -> None:
-    bad = ~(r > 0)
-    if bad.any():
-        idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise InvalidInputError(f"{name} must be > 0. Got {name}[{idx}] = {r[idx]!r}")
+    if _all_positive(r.reshape(-1)):
+        return
+    idx = tuple(int(i) for i in np.argwhere(~(r > 0))[0])
+    raise InvalidInputError(f"{name} must be > 0. Got {name}[{idx}] = {r[idx]!r}")
 
 
 @dataclass(frozen=True)
