@@ -6,7 +6,9 @@ Errors are one line on stderr and exit status 2; no traceback, no half-written o
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 from collections.abc import Sequence
 
@@ -125,6 +127,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             _reproduce(args)
         elif args.command == "bench":
             _bench(args)
+    except BrokenPipeError:  # e.g. `deadlock-cbf run ... | head`: the reader left; the run itself is complete
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
+        return 0
     except DeadlockCBFError as exc:
         print(f"deadlock-cbf: error: {exc}", file=sys.stderr)
         return 2

@@ -3,18 +3,14 @@
 Parameter precedence (lowest first): the preset (``--preset``, else the scenario's ``preset:``, else
 ``default``), then the scenario's ``params:``, then ``--set NAME=VALUE``.
 
-Outputs are written into a temporary folder beside ``out`` and moved into place only when complete, so a failed
-run never leaves a half-written folder.
+Outputs go through :func:`deadlock_cbf.outputs.output_dir`: a temporary folder beside ``out``, moved into place only
+when complete, never replacing a folder the tool did not write.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import shutil
-import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +21,7 @@ from .builtins import BUILTINS, builtin
 from .controller import Controller
 from .errors import DeadlockCBFError, InvalidParameterError
 from .metrics import compute_metrics
+from .outputs import output_dir
 from .params import Params, preset
 from .scenarios import Scenario, load_scenario
 from .simulator import Trajectory, simulate
@@ -77,26 +74,6 @@ def run(
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
         raise DeadlockCBFError(f"--steps must be a positive integer. Got {steps!r}")
     return simulate(scenario, Controller(method, params, solver=solver), steps=steps)
-
-
-@contextlib.contextmanager
-def output_dir(out: str | Path, overwrite: bool = False) -> Iterator[Path]:
-    """A temporary folder that becomes ``out`` when the block finishes without error."""
-    target = Path(out)
-    if target.exists() and not target.is_dir():
-        raise DeadlockCBFError(f"--out {str(target)!r} exists and is not a folder")
-    if target.is_dir() and any(target.iterdir()) and not overwrite:
-        raise DeadlockCBFError(f"--out {str(target)!r} is not empty; choose another folder or pass --overwrite")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if target.exists():
-        shutil.rmtree(target)
-    os.replace(tmp, target)
 
 
 def write_run(traj: Trajectory, out: Path, meta: Mapping[str, Any], plot: bool = False,

@@ -1,0 +1,86 @@
+"""Output folders never delete what the tool did not create (issue 10's data-loss defect and its relatives)."""
+
+from __future__ import annotations
+
+import os
+import stat
+import subprocess
+import sys
+
+import pytest
+
+from deadlock_cbf.cli import main
+from deadlock_cbf.outputs import MARKER
+
+RUN = ["run", "head-on", "--method", "clf-cbf", "--steps", "3"]
+
+
+def _hidden(folder):
+    return [p.name for p in folder.iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.parametrize("out", [".", "..", "./", "sub/..", "~"])
+def test_current_parent_and_home_are_refused(tmp_path, monkeypatch, capsys, out):
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "mine.txt").write_text("user data")
+    (tmp_path / "sibling.txt").write_text("user data")
+    monkeypatch.chdir(work)
+    monkeypatch.setenv("HOME", str(work))
+    assert main([*RUN, "--out", out, "--overwrite"]) == 2
+    assert "error" in capsys.readouterr().err
+    assert (work / "mine.txt").read_text() == "user data"
+    assert (tmp_path / "sibling.txt").read_text() == "user data"
+    assert _hidden(work) == [] and _hidden(tmp_path) == []
+
+
+def test_overwrite_refuses_a_folder_of_user_files(tmp_path, capsys):
+    out = tmp_path / "data"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    assert main([*RUN, "--out", str(out), "--overwrite"]) == 2
+    assert "did not write" in capsys.readouterr().err
+    assert (out / "notes.txt").read_text() == "keep me"
+
+
+def test_overwrite_replaces_a_previous_output(tmp_path):
+    out = tmp_path / "run"
+    assert main([*RUN, "--out", str(out)]) == 0
+    assert (out / MARKER).is_file()
+    (out / "metrics.json").write_text("old")
+    assert main([*RUN, "--out", str(out), "--overwrite"]) == 0
+    assert (out / "metrics.json").read_text() != "old"
+    assert _hidden(tmp_path) == []
+
+
+def test_symlink_target_is_followed_and_kept(tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    assert main([*RUN, "--out", str(link)]) == 0
+    assert link.is_symlink() and (real / "metrics.json").is_file()
+    assert _hidden(tmp_path) == []
+
+
+def test_out_under_a_file_is_a_clear_error(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main([*RUN, "--out", str(f / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert "is a file" in err and err.count("\n") == 1
+
+
+def test_permissions_follow_the_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        assert main([*RUN, "--out", str(tmp_path / "run")]) == 0
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "run").stat().st_mode) == 0o755
+
+
+def test_broken_pipe_exits_cleanly(tmp_path):
+    cmd = [sys.executable, "-m", "deadlock_cbf.cli", *RUN, "--out", str(tmp_path / "run")]
+    proc = subprocess.run(f"{' '.join(cmd)} | head -c 5", shell=True, capture_output=True, text=True, timeout=300)
+    assert "Broken pipe" not in proc.stderr and "Traceback" not in proc.stderr
