@@ -11,10 +11,11 @@ import numpy as np
 
 from deadlock_cbf import Controller, preset
 from deadlock_cbf.builtins import builtin
-from deadlock_cbf.certificates import DistanceBarrier, PairwiseCollinearity, RotatedQuadraticCLF
+from deadlock_cbf.equations.barrier import distance_barrier
+from deadlock_cbf.equations.clf import rotated_clf
+from deadlock_cbf.equations.collinearity import collinearity
 from deadlock_cbf.metrics import distance_to_goal
 from deadlock_cbf.plotting import plot_trajectories, plt
-from deadlock_cbf.sensing import observe
 
 OUT = Path(__file__).resolve().parent / "figures"
 
@@ -41,19 +42,28 @@ def mechanism_1() -> None:
     _save(fig, "mechanism1_spinning_goal.png")
 
 
+def _task_collinearity(x: np.ndarray, goals: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """h_ij and D_ij (N, N−1) of the task CLF itself (Q = I: V_q = V), from the library's compiled equations."""
+    n, d = x.shape
+    h, D = np.empty((n, n - 1)), np.empty((n, n - 1))
+    a, dvq, dga, grad = np.empty(d), np.empty(1), np.empty((d, 1)), np.empty(d)
+    for i in range(n):
+        rotated_clf(x[i], goals[i], np.eye(d), np.zeros(d), a, dvq, dga, np.empty(4 * d))
+        for s, j in enumerate(j for j in range(n) if j != i):
+            h[i, s] = distance_barrier(x[i], x[j], radii[i] + radii[j], grad)
+            D[i, s] = collinearity(a, grad)[0]
+    return h, D
+
+
 def mechanism_2() -> None:
     traj = _run("clf-cbf", "paper", 300)
     sc = traj.scenario
     p = preset("paper")
     ratio, active = [], []
     for k in range(0, traj.steps, 2):
-        eye = np.broadcast_to(np.eye(2), traj.Q[k].shape)  # D of the task CLF itself (Q = I: V_q = V)
-        obs = observe(traj.x[k], sc.goals, sc.control_radii, eye, np.zeros_like(traj.x[k]))
-        clf = RotatedQuadraticCLF().evaluate(obs.x, obs.goal, obs.Q, np.zeros_like(obs.x))
-        bar = DistanceBarrier().evaluate(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
-        dead = PairwiseCollinearity().evaluate(clf, bar)
-        near = bar.h < 1.0
-        ratio.append(np.where(near, dead.D, np.inf).min(axis=1) / p.epsilon)
+        h, D = _task_collinearity(traj.x[k], sc.goals, sc.control_radii)
+        near = h < 1.0
+        ratio.append(np.where(near, D, np.inf).min(axis=1) / p.epsilon)
         active.append(near.sum(axis=1))
     ratio_a, active_a = np.array(ratio), np.array(active)
     steps = np.arange(0, traj.steps, 2)

@@ -45,3 +45,26 @@ def random_world(rng: np.random.Generator, n: int, d: int, near: bool = True):
     Q = integrate_rotation(initial_rotation(0.0, d, n), rng.uniform(-3, 3, (n, k)), 1.0)
     u_last = rng.normal(0, 3, (n, d))
     return x, goal, np.full(n, 2.0), Q, u_last
+
+
+def random_params(rng: np.random.Generator, formulation: str, **fixed):
+    """Parameters with random, all-distinct values (γ ≠ α ≠ β, …), so that a mis-wired parameter fails a test."""
+    from deadlock_cbf import Params, preset
+
+    ch = dict(gamma=rng.uniform(0.6, 1.6), alpha=rng.uniform(1.7, 2.9), p=rng.uniform(1.1, 5.0),
+              q=rng.uniform(5.5, 12.0), steepness=rng.uniform(0.3, 0.9) if formulation == "paper" else
+              rng.uniform(3.0, 6.0), omega_c=rng.uniform(0.05, 0.3))
+    if formulation == "paper":
+        ch.update(beta=rng.uniform(3.1, 4.5), epsilon=rng.uniform(0.01, 0.5), psi_width=rng.uniform(20, 60),
+                  phi=rng.uniform(1500, 2500), c=rng.uniform(1900, 2100), zeta_min=rng.uniform(1e-4, 1e-2),
+                  psi_min=rng.uniform(1e-14, 1e-10), theta0=rng.uniform(0.5, 2.0))
+        base = preset("paper")
+    else:
+        ch.update(c=rng.uniform(-2, -0.2), theta_max=rng.uniform(1.0, 1.7), omega_max=rng.uniform(1.2, 3),
+                  k_theta=rng.uniform(3.5, 6), kappa_theta=rng.uniform(6.5, 15), goal_gate=rng.uniform(1, 3),
+                  activation_range=rng.uniform(2, 4), speed_factor=rng.uniform(0.8, 1.5),
+                  escape_angle=rng.uniform(2.0, 3.0), stall_speed=rng.uniform(0.05, 0.2),
+                  risk_tau=rng.uniform(0.2, 0.9))
+        base = preset("default")
+    ch.update(fixed)
+    return Params.from_mapping(ch, base=base)

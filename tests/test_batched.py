@@ -20,7 +20,8 @@ def _random_qps(seed: int, n_qp: int, n: int, m: int, feasible: bool = True) -> 
     slack = rng.uniform(-1.0, 2.0, (n_qp, m)) if feasible else rng.normal(0, 1, (n_qp, m))
     b = np.einsum("qmn,qn->qm", A, z0) + slack * (slack > 0) if feasible else rng.normal(0, 1, (n_qp, m))
     mask = rng.uniform(size=(n_qp, m)) < 0.85
-    return QPBatch(H=H, f=f, A=A, b=b, mask=mask, layout=RowLayout(n_others=0, dim=n - 1, n_rot=0, bounded=False))
+    return QPBatch(H_diag=H, f=f, A=A, b=b, present=mask,
+                   layout=RowLayout(n_others=0, dim=n - 1, n_rot=0, bounded=False))
 
 
 @given(seed=st.integers(0, 10**6), n=st.integers(2, 8), m=st.integers(1, 40))
@@ -30,13 +31,13 @@ def test_kernel_matches_daqp_and_kkt(seed, n, m):
     np.testing.assert_array_equal(a.status, b.status)
     for i in np.flatnonzero(a.status == OPTIMAL):
         z, lam = a.z[i], a.lam[i]
-        rows = qp.mask[i]
+        rows = qp.present[i]
         A, bb = qp.A[i, rows], qp.b[i, rows]
         scale = 1 + np.abs(z).max()
         np.testing.assert_allclose(z, b.z[i], atol=1e-6 * scale)
         assert np.all(A @ z <= bb + 1e-7 * (1 + np.abs(bb)) * np.linalg.norm(A, axis=1).clip(1))
         assert np.all(lam >= 0)
-        np.testing.assert_allclose(qp.H[i] * z + qp.f[i] + A.T @ lam[rows], 0, atol=1e-6 * (1 + np.abs(lam).max()))
+        np.testing.assert_allclose(qp.H_diag[i] * z + qp.f[i] + A.T @ lam[rows], 0, atol=1e-6 * (1 + np.abs(lam).max()))
 
 
 def test_single_row_and_unconstrained():

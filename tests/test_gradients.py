@@ -1,4 +1,5 @@
-"""Finite-difference checks of every gradient: V, V_q (x and Q), h, D, h_D, in 2D and 3D."""
+"""Finite-difference checks of every gradient of the compiled equations: V_q (x and Q), h, D, h_D, in 2D and 3D;
+and the 2D closed forms of reference.md §3."""
 
 from __future__ import annotations
 
@@ -7,12 +8,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from deadlock_cbf.certificates import (
-    DistanceBarrier,
-    PairwiseCollinearity,
-    RotatedQuadraticCLF,
-    auxiliary_barrier,
-)
+from deadlock_cbf.equations.barrier import barrier_rate, distance_barrier
+from deadlock_cbf.equations.clf import goal_clf, rotated_clf
+from deadlock_cbf.equations.collinearity import aux_gradient, collinearity, psi
+from deadlock_cbf.equations.so import o_column
 from deadlock_cbf.rotation import hat, initial_rotation, integrate_rotation, n_rot
 
 EPS = 1e-6
@@ -20,47 +19,29 @@ EPS = 1e-6
 
 def _state(seed: int, d: int):
     rng = np.random.default_rng(seed)
-    x = rng.normal(0, 5, (1, d))
-    g = rng.normal(0, 5, (1, d))
-    c = rng.normal(0, 2, (1, d))
-    Q = integrate_rotation(initial_rotation(0.0, d, 1), rng.normal(0, 1, (1, n_rot(d))), 1.0)
-    other = x[:, None] + rng.normal(0, 3, (1, 2, d))
-    return x, g, c, Q, other
+    x, g, c = rng.normal(0, 5, d), rng.normal(0, 5, d), rng.normal(0, 2, d)
+    Q = integrate_rotation(initial_rotation(0.0, d, 1), rng.normal(0, 1, (1, n_rot(d))), 1.0)[0]
+    other = x + rng.normal(0, 3, d)
+    return x, g, c, Q, other, rng
 
 
-def _clf(P):
-    return RotatedQuadraticCLF(P)
+def _clf(x, g, Q, c):
+    d, k = x.shape[0], n_rot(x.shape[0])
+    a, dvq, dga = np.empty(d), np.empty(k), np.empty((d, k))
+    vq = rotated_clf(x, g, Q, c, a, dvq, dga, np.empty(4 * d))
+    return vq, a, dvq, dga
 
 
-def _rotate(Q, dw, eps):
-    """Q exp(eps ω̂): the perturbation along Q̇ = Q ω̂."""
-    return integrate_rotation(Q, dw[None], eps)
+def _fd_x(fun, x):
+    return np.stack([(fun(x + EPS * e) - fun(x - EPS * e)) / (2 * EPS) for e in np.eye(x.shape[0])], axis=-1)
 
 
-def _fd_x(fun, x, eps=EPS):
-    cols = []
-    for i in range(x.shape[1]):
-        e = np.zeros_like(x)
-        e[0, i] = eps
-        cols.append((fun(x + e) - fun(x - e)) / (2 * eps))
+def _fd_w(fun, Q):
+    """Derivative along Q̇ = Q ω̂ for each unit rate."""
+    k = n_rot(Q.shape[0])
+    cols = [(fun(integrate_rotation(Q[None], e[None], EPS)[0]) - fun(integrate_rotation(Q[None], e[None], -EPS)[0]))
+            / (2 * EPS) for e in np.eye(k)]
     return np.stack(cols, axis=-1)
-
-
-def _fd_w(fun, Q, k, eps=EPS):
-    cols = []
-    for i in range(k):
-        e = np.zeros(k)
-        e[i] = 1.0
-        cols.append((fun(_rotate(Q, e, eps)) - fun(_rotate(Q, e, -eps))) / (2 * eps))
-    return np.stack(cols, axis=-1)
-
-
-def _P(d, seed):
-    if seed is None:
-        return None
-    rng = np.random.default_rng(seed)
-    A = rng.normal(size=(d, d))
-    return A @ A.T + d * np.eye(d)
 
 
 def _close(a, b, rel=2e-5):
@@ -68,68 +49,78 @@ def _close(a, b, rel=2e-5):
     np.testing.assert_allclose(a, b, atol=rel * scale, rtol=rel)
 
 
-@pytest.mark.parametrize("d", [2, 3, 4])
-@pytest.mark.parametrize("pseed", [None, 7])
+@pytest.mark.parametrize("d", [2, 3])
 @given(seed=st.integers(0, 10_000))
-def test_clf_gradients(d, pseed, seed):
-    x, g, c, Q, _ = _state(seed, d)
-    clf = _clf(_P(d, pseed))
-    t = clf.evaluate(x, g, Q, c)
-    _close(t.grad_V, _fd_x(lambda y: clf.evaluate(y, g, Q, c).V, x))
-    _close(t.grad_Vq, _fd_x(lambda y: clf.evaluate(y, g, Q, c).Vq, x))
-    _close(t.hess_Vq[0], _fd_x(lambda y: clf.evaluate(y, g, Q, c).grad_Vq, x)[0])
-    k = n_rot(d)
-    _close(t.dVq_domega, _fd_w(lambda R: clf.evaluate(x, g, R, c).Vq, Q, k))
-    _close(t.dgrad_domega, _fd_w(lambda R: clf.evaluate(x, g, R, c).grad_Vq, Q, k))
+def test_o_column_is_the_so_basis(d, seed):
+    v = np.random.default_rng(seed).normal(size=d)
+    out = np.empty(d)
+    for lc in range(n_rot(d)):
+        e = np.zeros(n_rot(d))
+        e[lc] = 1.0
+        o_column(v, lc, out)
+        np.testing.assert_allclose(out, hat(e, d) @ v, atol=1e-15)
 
 
 @pytest.mark.parametrize("d", [2, 3])
 @given(seed=st.integers(0, 10_000))
-def test_barrier_gradient(d, seed):
-    x, _, _, _, other = _state(seed, d)
-    rs = np.array([[4.0, 3.0]])
-    t = DistanceBarrier().evaluate(x, other, rs)
-    fd = _fd_x(lambda y: DistanceBarrier().evaluate(y, other, rs).h, x)
-    _close(t.grad, fd)
-    np.testing.assert_allclose(np.broadcast_to(t.hess, (1, 2, d, d)), 2 * np.eye(d)[None, None].repeat(2, 1))
+def test_clf_gradients(d, seed):
+    x, g, c, Q, _, _ = _state(seed, d)
+    vq, a, dvq, dga = _clf(x, g, Q, c)
+    assert goal_clf(x, g) == pytest.approx(np.sum((x - g) ** 2))
+    _close(a, _fd_x(lambda y: _clf(y, g, Q, c)[0], x))
+    _close(dvq, _fd_w(lambda R: _clf(x, g, R, c)[0], Q))
+    _close(dga, _fd_w(lambda R: _clf(x, g, R, c)[1], Q))
 
 
 @pytest.mark.parametrize("d", [2, 3])
-@pytest.mark.parametrize("closed_form", [True, False])
-@pytest.mark.parametrize("pseed", [None, 3])
 @given(seed=st.integers(0, 10_000))
-def test_collinearity_and_aux_gradients(d, closed_form, pseed, seed):
-    x, g, c, Q, other = _state(seed, d)
-    clf, bar, meas = _clf(_P(d, pseed)), DistanceBarrier(), PairwiseCollinearity(closed_form)
-    rs = np.array([[4.0, 4.0]])
+def test_barrier_gradient_and_rate(d, seed):
+    x, _, _, _, other, rng = _state(seed, d)
+    rsum = float(rng.uniform(1, 5))
+    grad = np.empty(d)
+    h = distance_barrier(x, other, rsum, grad)
+    assert h == pytest.approx(np.sum((x - other) ** 2) - rsum**2)
+    _close(grad, _fd_x(lambda y: distance_barrier(y, other, rsum, np.empty(d)), x))
+    ui, uj = rng.normal(size=d), rng.normal(size=d)
+    hdot = (distance_barrier(x + EPS * ui, other + EPS * uj, rsum, np.empty(d))
+            - distance_barrier(x - EPS * ui, other - EPS * uj, rsum, np.empty(d))) / (2 * EPS)
+    _close(barrier_rate(grad, ui, uj, False), hdot)
+    _close(barrier_rate(grad, ui, uj, True), grad @ ui)
 
-    def terms(y, R):
-        ct = clf.evaluate(y, g, R, c)
-        bt = bar.evaluate(y, other, rs)
-        dt = meas.evaluate(ct, bt)
-        return dt, auxiliary_barrier(dt, bt, 0.1, 30.0)
 
-    D, aux = terms(x, Q)
-    k = n_rot(d)
-    _close(D.grad_x, _fd_x(lambda y: terms(y, Q)[0].D, x))
-    _close(D.grad_omega, _fd_w(lambda R: terms(x, R)[0].D, Q, k))
-    _close(aux.grad_x, _fd_x(lambda y: terms(y, Q)[1].h_D, x))
-    _close(aux.grad_omega, _fd_w(lambda R: terms(x, R)[1].h_D, Q, k))
+def _aux(x, other, g, Q, c, rsum, eps, width):
+    vq, a, dvq, dga = _clf(x, g, Q, c)
+    b = np.empty(x.shape[0])
+    h = distance_barrier(x, other, rsum, b)
+    D, aa, bb, ab = collinearity(a, b)
+    ps, dps = psi(h, width)
+    return D, ps * (D - eps), (a, b, dga, aa, bb, ab, ps, dps, D - eps)
+
+
+@pytest.mark.parametrize("d", [2, 3])
+@given(seed=st.integers(0, 10_000))
+def test_collinearity_and_aux_gradients(d, seed):
+    x, g, c, Q, other, rng = _state(seed, d)
+    rsum, eps, width = float(rng.uniform(1, 4)), float(rng.uniform(0.01, 1)), float(rng.uniform(20, 60))
+    D, hD, args = _aux(x, other, g, Q, c, rsum, eps, width)
+    a, b = args[0], args[1]
+    assert D == pytest.approx(0.5 * (a @ a * (b @ b) - (a @ b) ** 2))
+    gx, gw = np.empty(d), np.empty(n_rot(d))
+    aux_gradient(*args, gx, gw)
+    _close(gx, _fd_x(lambda y: _aux(y, other, g, Q, c, rsum, eps, width)[1], x))
+    _close(gw, _fd_w(lambda R: _aux(x, other, g, R, c, rsum, eps, width)[1], Q))
 
 
 @given(seed=st.integers(0, 10_000))
-def test_2d_closed_forms_equal_general_formulas(seed):
-    x, g, c, Q, other = _state(seed, 2)
-    ct = RotatedQuadraticCLF().evaluate(x, g, Q, np.zeros_like(c))
-    bt = DistanceBarrier().evaluate(x, other, np.array([[4.0, 4.0]]))
-    a, b = PairwiseCollinearity(True).evaluate(ct, bt), PairwiseCollinearity(False).evaluate(ct, bt)
-    for f in ("D", "grad_x", "grad_omega"):
-        _close(getattr(a, f), getattr(b, f), rel=1e-10)
-    # reference.md §3: D = ½(a×b)², ∇ₓD = 2(a×b)S(a−b), ∂θD = −2(a×b)(ĝᵀb), ĝ = Qᵀg
-    av, bv = ct.grad_Vq[0], bt.grad[0]
-    cross = av[0] * bv[:, 1] - av[1] * bv[:, 0]
+def test_2d_closed_forms(seed):
+    """reference.md §3: D = ½(a×b)², ∇ₓD = 2(a×b)S(a−b), ∂θD = −2(a×b)(ĝᵀb), ĝ = Qᵀg (c = 0)."""
+    x, g, _, Q, other, _ = _state(seed, 2)
+    c = np.zeros(2)
+    D, _, (a, b, dga, aa, bb, ab, *_rest) = _aux(x, other, g, Q, c, 4.0, 0.0, 1e9)
+    gx, gw = np.empty(2), np.empty(1)
+    aux_gradient(a, b, dga, aa, bb, ab, 1.0, 0.0, D, gx, gw)  # ψ ≡ 1: the gradients of D itself
+    cross = a[0] * b[1] - a[1] * b[0]
     S = hat(np.array([1.0]), 2)
-    ghat = Q[0].T @ g[0]
-    _close(a.D[0], 0.5 * cross**2, rel=1e-10)
-    _close(a.grad_x[0], 2 * cross[:, None] * ((av - bv) @ S.T), rel=1e-10)
-    _close(a.grad_omega[0, :, 0], -2 * cross * (bv @ ghat), rel=1e-10)
+    _close(D, 0.5 * cross**2, rel=1e-10)
+    _close(gx, 2 * cross * (S @ (a - b)), rel=1e-10)
+    _close(gw[0], -2 * cross * (b @ (Q.T @ g)), rel=1e-10)

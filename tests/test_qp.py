@@ -7,12 +7,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conftest import random_world
+from conftest import random_params, random_world
 from deadlock_cbf import METHODS, Controller, preset
 from deadlock_cbf.sensing import observe
 from deadlock_cbf.solvers import OPTIMAL, solve_batch
 
-PARAMS = [preset("paper"), preset("paper").replace(responsibility="risk", u_max=6.0, psi_width=30.0)]
+_RNG = np.random.default_rng(2024)
+#: random, all-distinct values: the paper formulation, and the roundabout with bounds and risk-weighted responsibility
+PARAMS = [random_params(_RNG, "paper"), random_params(_RNG, "roundabout", responsibility="risk", u_max=6.0)]
 
 
 def _obs(seed: int, n: int, d: int, ctl: Controller):
@@ -30,17 +32,17 @@ def _obs(seed: int, n: int, d: int, ctl: Controller):
 def test_kkt_and_feasibility(method, pidx, d, seed, n):
     ctl = Controller(method, PARAMS[pidx])
     obs = _obs(seed, n, d, ctl)
-    qp, _ = ctl.build(obs)
+    qp = ctl.build(obs)
     sol = solve_batch(qp, "daqp")
     for i in range(n):
         if sol.status[i] != OPTIMAL:
             continue
-        rows = qp.mask[i]
+        rows = qp.present[i]
         A, b, z, lam = qp.A[i, rows], qp.b[i, rows], sol.z[i], sol.lam[i, rows]
         tol = 1e-6 * (1 + np.abs(b))
         assert np.all(A @ z <= b + tol), "primal feasibility"
         assert np.all(lam >= -1e-8), "dual feasibility"
-        stat = qp.H[i] * z + qp.f[i] + A.T @ lam
+        stat = qp.H_diag[i] * z + qp.f[i] + A.T @ lam
         np.testing.assert_allclose(stat, 0.0, atol=1e-6 * (1 + np.abs(lam).max()))
         assert np.all(np.abs(lam * (b - A @ z)) <= 1e-6 * (1 + np.abs(b))), "complementary slackness"
 
@@ -54,8 +56,10 @@ def test_solvers_agree(method, other, seed, n, d):
     ca, cb = a.command_batch(obs), b.command_batch(obs)
     ok = ~ca.fallback & ~cb.fallback
     np.testing.assert_array_equal(ca.fallback, cb.fallback)
-    np.testing.assert_allclose(ca.u[ok], cb.u[ok], atol=1e-5)
-    np.testing.assert_allclose(ca.omega[ok], cb.omega[ok], atol=1e-5)
+    # the interior-point method stops at a 1e-10 duality gap: about 1e-4 in u when the rate cost is large
+    tol = 1e-5 if other == "quadprog" else 5e-4
+    np.testing.assert_allclose(ca.u[ok], cb.u[ok], atol=tol)
+    np.testing.assert_allclose(ca.omega[ok], cb.omega[ok], atol=tol)
     np.testing.assert_allclose(ca.delta[ok], cb.delta[ok], atol=1e-5 * (1 + np.abs(ca.delta[ok]).max(initial=0)))
 
 

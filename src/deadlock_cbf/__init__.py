@@ -4,6 +4,7 @@ The reference implementation of Zhang, Lyu, Jo, Yang, Luo, "Adaptive Deadlock Av
 Multi-agent Systems via CBF-inspired Risk Measurement" (ICRA 2025).
 """
 
+from . import _numba_cache  # noqa: F401 - first: the cache locators must exist before any compiled function
 from .controller import METHODS, Command, CommandBatch, Controller
 from .errors import (
     DeadlockCBFError,

@@ -8,7 +8,7 @@ package is missing (``pip install 'deadlock-cbf[bench]'``) are reported as skipp
    rows + solve, its per-robot interface ``Controller.command`` (alone, and with the construction and validation
    of the ``Observation``), daqp's native API, qpsolvers + OSQP (the authors' stack), qpsolvers + daqp, cvxpy with
    Parameters, cvxopt; with the largest deviation of each route's command from a tight reference (clarabel,
-   tolerances 1e-12);
+   tolerances 1e-10);
 2. a whole ``adaptive`` step with N = 1000 (sensing radius: ≈ 10 neighbours): the project's batched step against
    a per-agent loop over each peer (the loop's solve time measured on a subset of agents and scaled to N);
 3. scaling of the full step from N = 10 to 10 000, with the exponent fitted between 1 000 and 10 000.
@@ -75,8 +75,7 @@ def _instances(k: int, count: int, seed: int = 0, method: str = "deadlock-resolu
     ctl = Controller(method, p)
     obs = observe(x, goal, np.full(n, 2.0), Q, u_last, sensing_radius=p.sensing_radius)
     sub = _take(obs, np.arange(0, n, k + 1))  # the central agents only
-    qp, _ = ctl.build(sub)
-    return ctl, sub, qp
+    return ctl, sub, ctl.build(sub)
 
 
 def _take(obs: Any, idx: Array) -> Any:
@@ -102,7 +101,8 @@ def _peer_solvers() -> dict[str, Solve | None]:
     if have["qpsolvers"] and have["osqp"]:
         import qpsolvers
 
-        peers["qpsolvers + OSQP"] = lambda H, f, A, b, *_: qpsolvers.solve_qp(H, f, A, b, solver="osqp")
+        peers["qpsolvers + OSQP"] = lambda H, f, A, b, *_: qpsolvers.solve_qp(
+            H, f, A, b, solver="osqp", eps_abs=1e-9, eps_rel=1e-9, polish=True, max_iter=100_000)
     else:
         peers["qpsolvers + OSQP"] = None
     if have["qpsolvers"] and have["daqp"]:
@@ -117,6 +117,7 @@ def _peer_solvers() -> dict[str, Solve | None]:
         from cvxopt import solvers as cvs
 
         cvs.options["show_progress"] = False
+        cvs.options["abstol"], cvs.options["reltol"], cvs.options["feastol"] = 1e-10, 1e-10, 1e-10
 
         def _cvxopt(H: Array, f: Array, A: Array, b: Array, *_: Array) -> Array:
             sol = cvs.qp(cvxopt.matrix(H), cvxopt.matrix(f), cvxopt.matrix(A), cvxopt.matrix(b))
@@ -158,8 +159,12 @@ def _reference(H: Array, f: Array, A: Array, b: Array) -> Array:
 
 
 def _rows(qp: QPBatch, i: int) -> tuple[Array, Array, Array, Array]:
-    m = qp.mask[i]
-    return qp.H[i], qp.f[i], qp.A[i, m], qp.b[i, m]
+    """Agent i's present rows, each scaled to unit norm — what every route solves (the kernel scales the same way)."""
+    m = qp.present[i]
+    A, b = qp.A[i, m], qp.b[i, m]
+    norm = np.linalg.norm(A, axis=1)
+    keep = norm > 1e-300
+    return qp.H_diag[i], qp.f[i], A[keep] / norm[keep, None], b[keep] / norm[keep]
 
 
 def _peer_args(qp: QPBatch, i: int) -> tuple[Array, ...]:
@@ -179,9 +184,9 @@ def per_agent(ks: tuple[int, ...] = (3, 11, 49), count: int = 40) -> dict[str, A
         row: dict[str, Any] = {}
         fast = ctl.command_batch(obs, validate=False)
         valid = np.isfinite(ref[:, 0]) & ~fast.fallback  # a solvable QP, no Remark-3 fallback
-        z, _, _ = solve_qp_batch(qp.H, qp.f, qp.A, qp.b, qp.mask)
+        z, _, _ = solve_qp_batch(qp.H_diag, qp.f, qp.A, qp.b, qp.present)
         row[SOLVE_ONLY] = (
-            _median_time(lambda: solve_qp_batch(qp.H, qp.f, qp.A, qp.b, qp.mask), number=20) / count * 1e6,
+            _median_time(lambda: solve_qp_batch(qp.H_diag, qp.f, qp.A, qp.b, qp.present), number=20) / count * 1e6,
             float(np.max(np.abs(z[valid, :2] - ref[valid, :2]), initial=0.0)),
         )
         row["deadlock-cbf batched rows + solve"] = (
@@ -204,7 +209,7 @@ def per_agent(ks: tuple[int, ...] = (3, 11, 49), count: int = 40) -> dict[str, A
                 row[name] = None
                 continue
             args = [_peer_args(qp, i) for i in range(count)]
-            sols = [_as_solution(fn(*a), qp.H.shape[1]) for a in args]
+            sols = [_as_solution(fn(*a), qp.H_diag.shape[1]) for a in args]
             errs = np.array([np.max(np.abs(s[:2] - r[:2])) for s, r, ok in zip(sols, ref, valid) if ok])
             err = float(np.max(errs, initial=0.0))  # NaN when some solve failed: reported, not hidden
             sub = range(min(count, 10))
@@ -256,16 +261,26 @@ def full_step(ns: tuple[int, ...] = (10, 100, 1000, 3000, 10000), preset_name: s
 
 
 def step_vs_loops(n: int = 1000, subset: int = 50) -> dict[str, Any]:
-    """The batched step at N = n against per-agent loops over the peers (their solves timed on a subset)."""
+    """The batched step at N = n against per-agent loops over the peers, like for like.
+
+    Every route pays the same sensing, observation gather and row building (the project's compiled rows, timed
+    as ``pipeline``) and the same integration; the peers then solve each agent's scaled rows in a Python loop
+    (timed on ``subset`` agents and scaled to N), the project in its batched kernel.
+    """
     sc = _grid_scenario(n)
     ctl = Controller("adaptive", preset("default").replace(sensing_radius=8.0))
     st = initial_state(sc, ctl)
     st, _ = step(sc, st, ctl)
     ours = _median_time(lambda: step(sc, st, ctl)) * 1e3
-    obs = observe(st.x, sc.goals, sc.control_radii, st.Q, st.u_last, sensing_radius=8.0)
-    build = _median_time(lambda: ctl.build(obs), repeat=5) * 1e3
-    qp, _ = ctl.build(obs)
-    out: dict[str, Any] = {"deadlock-cbf batched step": ours, "numpy row building (all agents)": build}
+
+    def pipeline() -> QPBatch:
+        obs = observe(st.x, sc.goals, sc.control_radii, st.Q, st.u_last, sensing_radius=8.0)
+        return ctl.build(obs)
+
+    base = _median_time(pipeline, repeat=5) * 1e3
+    qp = pipeline()
+    out: dict[str, Any] = {"deadlock-cbf batched step": ours,
+                           "sensing + gather + compiled rows (no solve), every route pays it": base}
     for name, fn in _peer_solvers().items():
         if fn is None:
             out[name] = None
@@ -273,27 +288,45 @@ def step_vs_loops(n: int = 1000, subset: int = 50) -> dict[str, Any]:
         idx = range(subset)
         args = [_peer_args(qp, i) for i in idx]
         t = _median_time(lambda: [fn(*a) for a in args], repeat=3) / subset
-        out[name] = build + t * n * 1e3
+        out[name] = base + t * n * 1e3
     return out
 
 
-def run_bench(quick: bool = False) -> dict[str, Any]:
-    """Every measurement; ``quick`` shrinks the sizes (for tests and smoke runs)."""
+def run_bench(quick: bool = False, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Every measurement; ``quick`` shrinks the sizes (for tests and smoke runs); ``progress`` gets each stage."""
+    say = progress or (lambda msg: None)
     t0 = time.perf_counter()
     ctl, obs, _ = _instances(3, 2)
     ctl.command_batch(obs)  # JIT warm-up (compiled once, cached on disk)
     warm = time.perf_counter() - t0
     res: dict[str, Any] = {"warmup_s": warm}
+    say("per-agent solves (3/11/49 neighbours, every route)")
     res["per_agent_us"] = per_agent((3, 11) if quick else (3, 11, 49), count=6 if quick else 40)
+    say("whole step against per-agent loops")
     res["step_vs_loops_ms"] = step_vs_loops(100 if quick else 1000, subset=5 if quick else 50)
+    say("scaling of the full step up to N = 10 000")
     res["full_step_ms"] = full_step((10, 100) if quick else (10, 100, 1000, 3000, 10000))
     return res
 
 
+#: a route whose commands differ from the tight reference by more than this is marked, not ranked
+ACCURACY = 1e-6
+
+
+def _cell(v: tuple[float, float] | None, base: float) -> str:
+    if v is None:
+        return "skipped (not installed)"
+    if not np.isfinite(v[1]):
+        return f"{v[0]:.1f} µs [some solves failed: not ranked]"
+    if v[1] > ACCURACY:
+        return f"{v[0]:.1f} µs [{v[1]:.1e}: inaccurate, not ranked]"
+    return f"{v[0]:.1f} µs ({v[0] / base:.0f}×) [{v[1]:.1e}]"
+
+
 def format_report(res: dict[str, Any]) -> str:
     lines = [f"JIT warm-up (first call; cached on disk afterwards): {res['warmup_s']:.2f} s", "",
-             "Per-agent solve of Eq. 20 (paper formulation, with its auxiliary rows), median µs "
-             "[max |Δu| vs clarabel at 1e-12]:"]
+             "Per-agent solve of Eq. 20 (paper formulation, with its auxiliary rows; every route given the same "
+             "unit-norm rows), median µs [max |Δu| vs clarabel at 1e-10; above 1e-6: not ranked]:"]
     ks = list(res["per_agent_us"])
     names = [n for n in res["per_agent_us"][ks[0]] if not n.startswith("instances")]
     base = {k: res["per_agent_us"][k][SOLVE_ONLY][0] for k in ks}
@@ -303,16 +336,15 @@ def format_report(res: dict[str, Any]) -> str:
         cells = []
         for k in ks:
             v = res["per_agent_us"][k][name]
-            cells.append("skipped (not installed)" if v is None else
-                         f"{v[0]:.1f} µs ({v[0] / base[k]:.0f}×) [{v[1]:.1e}]" if np.isfinite(v[1]) else
-                         f"{v[0]:.1f} µs ({v[0] / base[k]:.0f}×) [some solves failed]")
+            cells.append(_cell(v, base[k]))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     counts = [res["per_agent_us"][k]["instances compared (solvable, no fallback)"] for k in ks]
     lines.append("| accuracy compared on (solvable, no fallback) | "
                  + " | ".join(f"{int(c[0])} of {int(c[1])} instances" for c in counts) + " |")
     sv = res["step_vs_loops_ms"]
     ours = sv["deadlock-cbf batched step"]
-    lines += ["", "Whole adaptive step, default formulation (ms; peers: NumPy rows + a per-agent solve loop):",
+    lines += ["", "Whole adaptive step, N = 1 000, default formulation (ms; every route: sensing + gather + compiled "
+              "rows; peers: + a per-agent Python loop of their solver, the project: + its batched kernel):",
               "| route | ms | ratio to deadlock-cbf |", "|---|---|---|"]
     for name, v in sv.items():
         lines.append(f"| {name} | " + ("skipped | –" if v is None else f"{v:.2f} | {v / ours:.1f}×") + " |")

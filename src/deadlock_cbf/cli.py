@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _bench(args: argparse.Namespace) -> None:
     from .bench import format_report, run_bench
 
-    res = run_bench(quick=args.quick)
+    res = run_bench(quick=args.quick, progress=lambda msg: print(f"bench: {msg} ...", file=sys.stderr, flush=True))
     print(format_report(res))
     if args.json:
         from pathlib import Path

@@ -61,14 +61,14 @@ class CommandBatch:
     risk: Array  #: (N,)
     fallback: NDArray[np.bool_]  #: (N,)
     status: NDArray[np.int_]  #: (N,) solver status (see :mod:`deadlock_cbf.solvers`)
-    active: NDArray[np.bool_]  #: (N, m) rows that held with equality
-    row_mask: NDArray[np.bool_]  #: (N, m) rows present in each QP
+    row_active: NDArray[np.bool_]  #: (N, m) rows that held with equality
+    row_present: NDArray[np.bool_]  #: (N, m) rows present in each QP
     layout: RowLayout
     axis: Array | None = None  #: (N, k) rotation axis of each agent's scalar rate (roundabout, 3D)
 
     def __getitem__(self, i: int) -> Command:
         return Command(
             u=self.u[i], omega=self.omega[i], delta=float(self.delta[i]), zeta=float(self.zeta[i]),
-            risk=float(self.risk[i]), fallback=bool(self.fallback[i]), row_active=self.active[i],
-            row_present=self.row_mask[i], layout=self.layout,
+            risk=float(self.risk[i]), fallback=bool(self.fallback[i]), row_active=self.row_active[i],
+            row_present=self.row_present[i], layout=self.layout,
         )

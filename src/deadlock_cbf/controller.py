@@ -4,13 +4,14 @@
 * ``deadlock-resolution``   — Eq. 20 with ζ_i ≡ 1 (Reis et al.'s always-on resolution).
 * ``adaptive``              — Eq. 20 with ζ_i = ζ(R_i) from the CBF-inspired risk (Eq. 17–18): the paper's method.
 
-Each agent's QP uses only its own :class:`~deadlock_cbf.observation.Observation`; the batch path evaluates N such
-QPs at once (agent axis first) and is what the single-agent path calls with N = 1.
+Data flows one way: the observation and the controller's gains record (its parameters, by name) go into the
+compiled kernel of the formulation (:mod:`deadlock_cbf.kernel`), whose QPs a solver solves; the commands follow.
+Each agent's QP uses only its own :class:`~deadlock_cbf.observation.Observation`.
 
 Example:
     >>> import numpy as np
     >>> from deadlock_cbf import Controller, Observation
-    >>> obs = Observation(x=[-10.0, 0.0], goal=[10.0, 0.0], radius=2.0, Q=np.pi / 2,
+    >>> obs = Observation(x=[-10.0, 0.0], goal=[10.0, 0.0], radius=2.0, Q=0.0,
     ...                   neighbor_x=[[10.0, 0.0]], neighbor_radius=[2.0])
     >>> cmd = Controller("adaptive").command(obs)
     >>> cmd.u.shape
@@ -19,26 +20,20 @@ Example:
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
-from . import fastpath
-from .certificates import (
-    Barrier,
-    DeadlockMeasure,
-    DistanceBarrier,
-    ExtendedCLF,
-    PairwiseCollinearity,
-    RotatedQuadraticCLF,
-)
+from . import kernel
 from .commands import Command, CommandBatch
 from .errors import InvalidInputError, InvalidParameterError
 from .fallback import commands_from
-from .formulations import FORMULATIONS, Extras, Formulation
+from .formulations import FORMULATIONS, Formulation
 from .observation import Observation, ObservationBatch
 from .params import Params
-from .qp import QPBatch
-from .solvers import QPSolution, get_backend, solution_from, solve_batch
+from .qp import QPBatch, RowLayout
+from .solvers import ACTIVE_TOL, FAILED, QPSolution, get_backend, solution_from, solve_batch
 
 __all__ = ["METHODS", "Controller", "CommandBatch", "Command"]
 
@@ -46,134 +41,162 @@ Array = NDArray[np.float64]
 
 METHODS: tuple[str, ...] = ("clf-cbf", "deadlock-resolution", "adaptive")
 
-#: Risks are clamped to at least this before forming W_i = R_j / (R_i + R_j) (reference.md pitfall 6).
-_RISK_FLOOR = 1e-9
+_NO_RISK = np.zeros(0)
 
 
 class Controller:
-    """A decentralized controller: ``method`` with ``params``, solved by the QP backend ``solver``.
+    """A decentralized controller: ``method`` with ``params``, its QPs solved by the backend ``solver``.
 
     Args:
         method: one of :data:`METHODS`.
-        params: parameters (default: the library defaults, :class:`Params()`).
-        solver: QP backend name (see :mod:`deadlock_cbf.solvers`).
-        clf: the extended CLF V_q (default: the paper's rotated ‖x − g‖²).
-        barrier: the pairwise barrier h_ij (default: the paper's distance barrier).
-        measure: the deadlock measure D_ij (default: Reis et al.'s pairwise collinearity).
+        params: parameters (default: the library defaults, :class:`Params()`); the formulation is
+            ``params.formulation``.
+        solver: QP backend name (see :mod:`deadlock_cbf.solvers`); the rows are the same for every backend.
     """
 
-    def __init__(
-        self,
-        method: str = "adaptive",
-        params: Params | None = None,
-        *,
-        solver: str = "numba",
-        clf: ExtendedCLF | None = None,
-        barrier: Barrier | None = None,
-        measure: DeadlockMeasure | None = None,
-    ) -> None:
-        if method not in METHODS:
-            raise InvalidParameterError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-        if params is not None and not isinstance(params, Params):
-            raise InvalidParameterError(f"params must be a deadlock_cbf.Params. Got: {type(params).__name__}")
-        get_backend(solver)
+    def __init__(self, method: str = "adaptive", params: Params | None = None, *, solver: str = "numba") -> None:
+        self._gains: dict[int, Any] = {}
         self.method = method
         self.params = params if params is not None else Params()
         self.solver = solver
-        self.clf: ExtendedCLF = clf if clf is not None else RotatedQuadraticCLF()
-        self.barrier: Barrier = barrier if barrier is not None else DistanceBarrier()
-        self.measure: DeadlockMeasure = measure if measure is not None else PairwiseCollinearity()
-        self.formulation: Formulation = FORMULATIONS[self.params.formulation]()
 
-    def __setattr__(self, name: str, value: object) -> None:
-        super().__setattr__(name, value)
-        if name in ("method", "params", "clf", "barrier", "measure", "solver"):
-            self.__dict__.pop("_packed", None)  # the compiled path's view of this controller is stale
-        if name == "params" and isinstance(value, Params):  # the formulation follows the parameters
-            super().__setattr__("formulation", FORMULATIONS[value.formulation]())
+    @property
+    def method(self) -> str:
+        return self._method
+
+    @method.setter
+    def method(self, value: str) -> None:
+        if value not in METHODS:
+            raise InvalidParameterError(f"unknown method {value!r}; choose one of {', '.join(METHODS)}")
+        self._method = value
+        self._gains = {}
+
+    @property
+    def params(self) -> Params:
+        return self._params
+
+    @params.setter
+    def params(self, value: Params) -> None:
+        if not isinstance(value, Params):
+            raise InvalidParameterError(
+                f"params must be a deadlock_cbf.Params (e.g. Params.from_mapping({{...}})). "
+                f"Got: {type(value).__name__}")
+        self._params = value
+        self._gains = {}
+
+    @property
+    def solver(self) -> str:
+        return self._solver
+
+    @solver.setter
+    def solver(self, value: str) -> None:
+        get_backend(value)
+        self._solver = value
+
+    @property
+    def formulation(self) -> Formulation:
+        """The formulation that ``params.formulation`` names."""
+        return FORMULATIONS[self._params.formulation]
+
+    def gains(self, d: int) -> Any:
+        """The record of named parameter values the formulation's kernel reads, for d-dimensional agents."""
+        if d not in self._gains:
+            if d not in (2, 3):
+                raise InvalidInputError(f"agents must be 2- or 3-dimensional. Got d={d}")
+            g = self.formulation.gains(self._params, self._method, d)
+            if not kernel.registered(type(g)):
+                raise InvalidParameterError(
+                    f"formulation {self._params.formulation!r} has no compiled kernel registered for "
+                    f"{type(g).__name__} (call deadlock_cbf.kernel.register in its module)")
+            self._gains[d] = g
+        return self._gains[d]
+
+    def layout(self, n_others: int, d: int) -> RowLayout:
+        """The row layout of an agent's QP with ``n_others`` sensed others."""
+        return RowLayout(n_others=n_others, dim=d, n_rot=1 if d == 2 else 3, bounded=self._params.u_max is not None,
+                         n_extra=self.formulation.n_extra(d))
 
     # ------------------------------------------------------------------ risk and commands
     def risk(self, obs: ObservationBatch) -> Array:
         """The risk R_i (N,) of each agent, as it would broadcast it (Eq. 17 for the paper formulation)."""
-        return self.formulation.risk(self, obs)
+        return kernel.risks(self.gains(obs.dim), obs.arrays())
 
     def command(self, obs: Observation) -> Command:
         """The command of one agent from its own :class:`Observation` (the deployment path)."""
         if not isinstance(obs, Observation):
             raise InvalidInputError(f"command() takes an Observation. Got: {type(obs).__name__}")
-        if self.solver == "numba":
-            cmd = fastpath.command_one(self, obs)
-            if cmd is not None:
-                return cmd
+        d = obs.x.shape[0]
+        g = self.gains(d)
+        nx, ox = np.asarray(obs.neighbor_x), np.asarray(obs.obstacle_x)  # arrays after validation
+        if self._solver == "numba" and not (g.by_risk and nx.shape[0] and obs.neighbor_risk is None):
+            lay = self.layout(nx.shape[0] + ox.shape[0], d)
+            out, rows = np.empty(lay.n_vars - 1), np.empty((2, lay.n_rows), dtype=np.bool_)
+            nrisk = obs.neighbor_risk if obs.neighbor_risk is not None else _NO_RISK
+            delta, zeta, risk, fallback, status = kernel.single(
+                g, obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, nx, obs.neighbor_radius, obs.neighbor_u, nrisk,
+                ox, obs.obstacle_radius, ACTIVE_TOL, out, rows)
+            if status != FAILED:  # a numerical failure is re-solved below, with the daqp safety net
+                return Command(u=out[:d], omega=out[d:], delta=delta, zeta=zeta, risk=risk, fallback=fallback,
+                               row_active=rows[0], row_present=rows[1], layout=lay)
         return self.command_batch(ObservationBatch.single(obs), validate=False)[0]  # validated on construction
 
     def command_batch(self, obs: ObservationBatch, validate: bool = True) -> CommandBatch:
         """Commands of N agents, each from its own observation (row ``i`` of ``obs``)."""
         if validate:
             obs.validate()
-        if self.solver == "numba" and fastpath.supported(self, obs.dim):
-            qp, z, lam, status, extras = fastpath.build_and_solve(self, obs)
-            return self._commands(qp, solution_from(qp, z, lam, status), extras)
-        qp, extras = self.build(obs)
-        sol = solve_batch(qp, self.solver)
-        return self._commands(qp, sol, extras)
+        g = self.gains(obs.dim)
+        if g.by_risk:
+            _check_risks(obs)
+        lay = self.layout(obs.mask.shape[1], obs.dim)
+        if self._solver == "numba":
+            arrays, z, lam, status = kernel.rows_and_solve(g, obs.arrays(), lay.n_rows, lay.n_vars)
+            qp = _batch(arrays, lay)
+            return self._commands(qp, solution_from(qp, z, lam, status))
+        qp = _batch(kernel.rows_only(g, obs.arrays(), lay.n_rows, lay.n_vars), lay)
+        return self._commands(qp, solve_batch(qp, self._solver))
 
-    def build(self, obs: ObservationBatch) -> tuple[QPBatch, Extras]:
-        """Assemble the N QPs of ``obs`` with the formulation of ``params.formulation``."""
-        return self.formulation.build(self, obs)
+    def build(self, obs: ObservationBatch) -> QPBatch:
+        """Every agent's QP (rows, cost, ζ, R) without solving it."""
+        g = self.gains(obs.dim)
+        if g.by_risk:
+            _check_risks(obs)
+        lay = self.layout(obs.mask.shape[1], obs.dim)
+        return _batch(kernel.rows_only(g, obs.arrays(), lay.n_rows, lay.n_vars), lay)
 
     def next_rotation(self, Q: Array, cmd: CommandBatch, dt: float) -> Array:
         """Each agent's rotation state after applying ``cmd`` for ``dt`` [s]."""
-        return self.formulation.next_rotation(self, Q, cmd.omega, cmd.axis, dt)
+        axis = cmd.axis if cmd.axis is not None else np.zeros((Q.shape[0], 3))
+        return self.formulation.next_rotation(self._params, self._method, Q, cmd.omega, axis, dt)
 
     def broadcast_velocity(self, previous: Array, u: Array, dt: float) -> Array:
         """The velocity each agent broadcasts after applying ``u`` (the paper: ``u`` itself)."""
-        return self.formulation.broadcast_velocity(self, previous, u, dt)
+        return self.formulation.broadcast_velocity(self._params, previous, u, dt)
 
-    def _commands(self, qp: QPBatch, sol: QPSolution, extras: Extras) -> CommandBatch:
+    def _commands(self, qp: QPBatch, sol: QPSolution) -> CommandBatch:
         lay = qp.layout
-        n = sol.z.shape[0]
-        axis = extras.axis if extras.axis is not None else np.zeros((n, lay.n_rot))
+        scalar = self.formulation.scalar_rate and lay.dim == 3
+        axis = qp.axis if qp.axis is not None else np.zeros((sol.z.shape[0], 3))
         u, omega, delta, fallback = commands_from(
-            np.ascontiguousarray(sol.z), sol.status.astype(np.int64), extras.degenerate, np.ascontiguousarray(axis),
-            extras.axis is not None, self.method != "clf-cbf", float(self.params.omega_c), lay.dim, lay.n_rot)
+            np.ascontiguousarray(sol.z), sol.status.astype(np.int64), np.asarray(qp.degenerate),
+            np.ascontiguousarray(axis), scalar, self._method != "clf-cbf", float(self._params.omega_c), lay.dim,
+            lay.n_rot)
         return CommandBatch(
-            u=u, omega=omega, delta=delta, zeta=extras.zeta, risk=extras.risk, fallback=fallback,
-            status=sol.status, active=sol.active & ~fallback[:, None], row_mask=qp.mask, layout=lay,
-            axis=extras.axis,
+            u=u, omega=omega, delta=delta, zeta=qp.zeta, risk=qp.risk, fallback=fallback,  # type: ignore[arg-type]
+            status=sol.status, row_active=sol.active & ~fallback[:, None], row_present=qp.present, layout=lay,
+            axis=qp.axis if scalar else None,
         )
 
-    # ------------------------------------------------------------------ helpers for the formulations
-    def rotation_center(self, d: int) -> Array:
-        """The rotation centre c of V_q (d,): ``params.rotation_center`` or the origin."""
-        c = self.params.rotation_center
-        if c is None:
-            return np.zeros(d)
-        if len(c) != d:
-            raise InvalidParameterError(
-                f"rotation_center has {len(c)} coordinates but the agents are {d}-dimensional. "
-                f"Got: rotation_center={list(c)}"
-            )
-        return np.asarray(c, dtype=float)
 
-    @staticmethod
-    def others_u(obs: ObservationBatch) -> Array:
-        """Broadcast velocities of the sensed others, zero for static obstacles (N, K, d)."""
-        return np.where(obs.other_static[..., None], 0.0, obs.other_u)
+def _batch(a: kernel.QPArrays, lay: RowLayout) -> QPBatch:
+    return QPBatch(H_diag=a.H, f=a.f, A=a.A, b=a.b, present=a.present, layout=lay, zeta=a.zeta, risk=a.risk,
+                   degenerate=a.degenerate, axis=a.axis)
 
-    def weights(self, obs: ObservationBatch, risk: Array) -> Array:
-        """Responsibility W_i for each sensed other (N, K): 1 for obstacles (Lemma 2, W_i + W_j = 1)."""
-        if self.params.responsibility == "equal":
-            w = np.full(obs.mask.shape, 0.5)
-        else:
-            needs = obs.mask & ~obs.other_static & ~np.isfinite(obs.other_risk)
-            if needs.any():
-                i, j = (int(v) for v in np.argwhere(needs)[0])
-                raise InvalidInputError(
-                    f'responsibility="risk" needs every neighbour\'s broadcast risk; agent {i} lacks it for '
-                    f"neighbour slot {j} (set neighbor_risk)"
-                )
-            ri = np.maximum(risk, _RISK_FLOOR)[:, None]
-            rj = np.maximum(np.nan_to_num(obs.other_risk, nan=1.0), _RISK_FLOOR)
-            w = rj / (ri + rj)
-        return np.where(obs.other_static, 1.0, w)
+
+def _check_risks(obs: ObservationBatch) -> None:
+    """responsibility="risk" needs every sensed neighbour's broadcast risk (obstacles have none)."""
+    needs = obs.mask & ~obs.other_static & ~np.isfinite(obs.other_risk)
+    if needs.any():
+        i, j = (int(v) for v in np.argwhere(needs)[0])
+        raise InvalidInputError(
+            f'responsibility="risk" needs every neighbour\'s broadcast risk; agent {i} lacks it for neighbour '
+            f"slot {j} (set neighbor_risk)")

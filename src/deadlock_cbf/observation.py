@@ -18,6 +18,7 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InvalidInputError
+from .kernel import ObsArrays
 from .rotation import rot2
 
 __all__ = ["Observation", "ObservationBatch", "check_finite", "as_array"]
@@ -189,6 +190,15 @@ class ObservationBatch:
             check_finite(name, getattr(self, name))
         _check_radius("radius", self.radius)
         _check_radius("other_radius", np.where(self.mask, self.other_radius, 1.0))
+
+    def arrays(self) -> ObsArrays:
+        """The arrays as the compiled kernels read them (C-contiguous)."""
+        c_ = np.ascontiguousarray
+        return ObsArrays(c_(self.x, dtype=float), c_(self.goal, dtype=float), c_(self.radius, dtype=float),
+                         c_(self.Q, dtype=float), c_(self.u_last, dtype=float), c_(self.other_x, dtype=float),
+                         c_(self.other_radius, dtype=float), c_(self.other_u, dtype=float),
+                         c_(self.other_risk, dtype=float), c_(self.other_static, dtype=np.bool_),
+                         c_(self.mask, dtype=np.bool_))
 
     @classmethod
     def single(cls, o: Observation) -> ObservationBatch:

@@ -63,7 +63,6 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
 
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
              "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed", "activation_range", "speed_factor")
-_FORMULATIONS = ("paper", "roundabout")
 _NONNEGATIVE = ("epsilon", "phi")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
 _RESPONSIBILITIES = ("equal", "risk")
@@ -113,7 +112,7 @@ class Params:
                 continue
             value = getattr(self, f.name)
             if f.name in ("responsibility", "formulation"):
-                choices = _RESPONSIBILITIES if f.name == "responsibility" else _FORMULATIONS
+                choices = _RESPONSIBILITIES if f.name == "responsibility" else tuple(_formulations())
                 if value not in choices:
                     raise InvalidParameterError(f"{f.name} must be one of {choices}. Got: {value!r}")
                 continue
@@ -139,6 +138,14 @@ class Params:
                 f"escape_angle must lie in [theta_max, pi]. Got: escape_angle={self.escape_angle!r}, "
                 f"theta_max={self.theta_max!r}"
             )
+        from .formulations import foreign_parameters
+
+        foreign = foreign_parameters(self, _formulations())
+        if foreign:
+            raise InvalidParameterError(
+                f"{', '.join(f'{n}={getattr(self, n)!r}' for n in foreign)}: not a parameter of the "
+                f"{self.formulation!r} formulation, which would ignore it; remove it or choose the formulation "
+                f"that reads it (deadlock-cbf params lists each formulation's parameters)")
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -171,6 +178,12 @@ class Params:
             value = getattr(self, name)
             out[name] = list(value) if isinstance(value, tuple) else value
         return out
+
+
+def _formulations() -> dict:
+    from .formulations import FORMULATIONS  # late: the formulations read Params
+
+    return FORMULATIONS
 
 
 def _as_float(name: str, value: Any) -> float:

@@ -54,7 +54,7 @@ class SimState:
 def initial_state(scenario: Scenario, controller: Controller) -> SimState:
     """State at t = 0: rotations at θ₀, zero last velocities, unicycles facing their goals unless given."""
     n, d = scenario.n_agents, scenario.dim
-    theta0 = controller.params.theta0
+    theta0 = controller.formulation.initial_angle(controller.params)
     pose = None
     x = scenario.starts.astype(float).copy()
     if scenario.dynamics == "unicycle":

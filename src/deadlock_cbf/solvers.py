@@ -67,8 +67,9 @@ def _clarabel(H: Array, f: Array, A: Array, b: Array) -> tuple[Array, Array, int
 
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-12
-    settings.tol_ktratio = 1e-10
+    # 1e-10: as tight as the interior-point method reliably reaches (1e-12 stalls on tight, rank-deficient QPs)
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
+    settings.tol_ktratio = 1e-8
     cones = [clarabel.NonnegativeConeT(A.shape[0])] if A.shape[0] else []
     solver = clarabel.DefaultSolver(
         sparse.csc_matrix(np.diag(H)), f, sparse.csc_matrix(A), b, cones, settings
@@ -122,7 +123,7 @@ def get_backend(name: str) -> Backend:
 def _solve_numba(qp: QPBatch) -> QPSolution:
     from .batched import solve_qp_batch
 
-    z, lam, status = solve_qp_batch(qp.H, qp.f, qp.A, qp.b, qp.mask)
+    z, lam, status = solve_qp_batch(qp.H_diag, qp.f, qp.A, qp.b, qp.present)
     return solution_from(qp, z, lam, status)
 
 
@@ -134,14 +135,14 @@ def solution_from(qp: QPBatch, z: Array, lam: Array, status: NDArray[np.int_]) -
     """
     failed = np.flatnonzero(status == FAILED)
     if failed.size:
-        sub = QPBatch(H=qp.H[failed], f=qp.f[failed], A=qp.A[failed], b=qp.b[failed], mask=qp.mask[failed],
-                      layout=qp.layout)
+        sub = QPBatch(H_diag=qp.H_diag[failed], f=qp.f[failed], A=qp.A[failed], b=qp.b[failed],
+                      present=qp.present[failed], layout=qp.layout)
         again = solve_batch(sub, "daqp")
         z, lam, status = z.copy(), lam.copy(), status.copy()
         z[failed], lam[failed], status[failed] = again.z, again.lam, again.status
     from .batched import active_rows
 
-    active = active_rows(qp.A, qp.b, qp.mask, np.ascontiguousarray(z), status == OPTIMAL, ACTIVE_TOL)
+    active = active_rows(qp.A, qp.b, qp.present, np.ascontiguousarray(z), status == OPTIMAL, ACTIVE_TOL)
     return QPSolution(z=z, lam=lam, status=status.astype(int), active=active)
 
 
@@ -154,8 +155,8 @@ def solve_batch(qp: QPBatch, solver: str = "numba") -> QPSolution:
     n, m, nv = qp.A.shape
     norms = np.linalg.norm(qp.A, axis=2)
     zero_row = norms <= 1e-300
-    present = qp.mask & ~zero_row
-    infeasible_zero = (qp.mask & zero_row & (qp.b < 0)).any(axis=1)
+    present = qp.present & ~zero_row
+    infeasible_zero = (qp.present & zero_row & (qp.b < 0)).any(axis=1)
     scale = np.where(present, 1.0 / np.where(zero_row, 1.0, norms), 0.0)
     As = qp.A * scale[..., None]
     bs = qp.b * scale
@@ -168,7 +169,7 @@ def solve_batch(qp: QPBatch, solver: str = "numba") -> QPSolution:
             status[i] = INFEASIBLE
             continue
         rows = np.flatnonzero(present[i])
-        zi, li, st = backend(qp.H[i], qp.f[i], As[i, rows], bs[i, rows])
+        zi, li, st = backend(qp.H_diag[i], qp.f[i], As[i, rows], bs[i, rows])
         status[i] = st
         if st != OPTIMAL:
             continue

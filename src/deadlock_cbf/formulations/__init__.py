@@ -2,12 +2,18 @@
 
 * ``paper`` — Eq. 7 / Eq. 20 exactly as the paper writes them (:mod:`.paper`).
 * ``roundabout`` — the library's deadlock-free default (:mod:`.roundabout`, docs/formulation.md).
+
+Adding one: a new module defining its gains record, compiled kernel and :class:`Formulation`, plus one line
+here (docs/extending.md).
 """
 
-from .base import Extras, Formulation
-from .paper import PaperFormulation
-from .roundabout import RoundaboutFormulation
+from . import paper, roundabout
+from .base import COMMON_PARAMETERS, METHOD_CODE, Formulation, foreign_parameters
 
-FORMULATIONS: dict[str, type[Formulation]] = {"paper": PaperFormulation, "roundabout": RoundaboutFormulation}
+#: every formulation by the name ``Params.formulation`` selects it with
+FORMULATIONS: dict[str, Formulation] = {
+    "paper": paper.FORMULATION,
+    "roundabout": roundabout.FORMULATION,
+}
 
-__all__ = ["Extras", "Formulation", "FORMULATIONS", "PaperFormulation", "RoundaboutFormulation"]
+__all__ = ["COMMON_PARAMETERS", "FORMULATIONS", "Formulation", "METHOD_CODE", "foreign_parameters"]

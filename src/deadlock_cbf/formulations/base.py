@@ -1,47 +1,66 @@
-"""The interface every formulation implements."""
+"""What a formulation is: a gains record, a compiled kernel registered for it, and its state updates.
+
+A formulation turns an agent's observation into its QP (rows and cost) and says how the agent's internal state
+(its rotation Q and the velocity it broadcasts) evolves.  Adding one is one module that defines a gains record
+(a NamedTuple: the parameter values its kernel reads, by name), its compiled ``rows`` and ``risk`` functions
+(registered with :func:`deadlock_cbf.kernel.register`), and a :class:`Formulation`; plus one line in
+:data:`deadlock_cbf.formulations.FORMULATIONS` (docs/extending.md walks through one).
+"""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple, Protocol
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..qp import QPBatch
-
 if TYPE_CHECKING:
-    from ..controller import Controller
-    from ..observation import ObservationBatch
+    from ..params import Params
+
+
+__all__ = ["Formulation", "Array", "METHOD_CODE", "COMMON_PARAMETERS", "foreign_parameters"]
 
 Array = NDArray[np.float64]
 
-__all__ = ["Extras", "Formulation", "Array"]
+#: how the kernels see the method (the ``method`` field of every gains record)
+METHOD_CODE = {"clf-cbf": 0, "deadlock-resolution": 1, "adaptive": 2}
+
+#: parameters every formulation reads (the rest belong to one formulation each)
+COMMON_PARAMETERS = ("gamma", "alpha", "p", "q", "c", "steepness", "omega_c", "responsibility", "sensing_radius",
+                     "u_max", "formulation")
 
 
-class Extras(NamedTuple):
-    """Per-agent quantities a formulation reports beside its QP."""
+@dataclass(frozen=True)
+class Formulation:
+    """A formulation's Python side; its compiled side is the kernel registered for ``gains``'s record class.
 
-    zeta: Array  #: (N,) indicator ζ_i used in the CLF row
-    risk: Array  #: (N,) risk R_i
-    degenerate: NDArray[np.bool_]  #: (N,) Remark 3 pre-check: a present auxiliary row has D ≈ 0
-    axis: Array | None = None  #: (N, k) unit direction of a scalar rotation rate (roundabout), else None
+    Attributes:
+        name: the value of ``Params.formulation`` that selects it.
+        parameters: the formulation's own parameters (beyond :data:`COMMON_PARAMETERS`); setting any other
+            formulation's parameter is an error.
+        gains: (params, method, d) -> the record its kernel reads.
+        n_extra: d -> the number of rows it appends after the input bounds.
+        next_rotation: (params, method, Q (N, d, d), ω (N, k), axis (N, 3), dt [s]) -> Q⁺ (N, d, d).
+        broadcast_velocity: (params, previous (N, d), u (N, d), dt [s]) -> the velocity each agent broadcasts.
+        initial_angle: params -> the rotation angle θ of Q at t = 0 [rad].
+        scalar_rate: in 3D, the rotation is one rate about a per-agent axis (reported in ``QPArrays.axis``).
+    """
+
+    name: str
+    parameters: tuple[str, ...]
+    gains: Callable[[Params, str, int], Any]
+    n_extra: Callable[[int], int]
+    next_rotation: Callable[[Params, str, Array, Array, Array, float], Array]
+    broadcast_velocity: Callable[[Params, Array, Array, float], Array]
+    initial_angle: Callable[[Params], float]
+    scalar_rate: bool = False
 
 
-class Formulation(Protocol):
-    """Turns observations into QPs and advances the agents' internal states."""
-
-    def build(self, ctl: Controller, obs: ObservationBatch) -> tuple[QPBatch, Extras]:
-        """Assemble the QP of each of the N agents from its own observation."""
-        ...
-
-    def risk(self, ctl: Controller, obs: ObservationBatch) -> Array:
-        """The risk R_i each agent broadcasts (N,)."""
-        ...
-
-    def next_rotation(self, ctl: Controller, Q: Array, omega: Array, axis: Array | None, dt: float) -> Array:
-        """The rotation state after one step of ``dt`` [s] with rates ``omega`` (N, k) (``axis`` from Extras)."""
-        ...
-
-    def broadcast_velocity(self, ctl: Controller, previous: Array, u: Array, dt: float) -> Array:
-        """The velocity (N, d) an agent broadcasts (and uses in its own risk) after applying ``u``."""
-        ...
+def foreign_parameters(params: Params, formulations: dict[str, Formulation]) -> list[str]:
+    """Parameters of other formulations that ``params`` sets to a non-default value (ignored by its own)."""
+    own = set(formulations[params.formulation].parameters) | set(COMMON_PARAMETERS)
+    default = type(params).__dataclass_fields__
+    return [name for name in params.names() if name not in own
+            and getattr(params, name) != default[name].default]

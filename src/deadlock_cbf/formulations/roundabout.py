@@ -34,136 +34,195 @@ In 3D the rotation is about one axis per agent, n_i = the component of e_z norma
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from scipy.special import expit
+from numba import njit
 
-from ..certificates.base import BarrierTerms, CLFTerms
-from ..qp import QPBatch, build_qp
-from ..rotation import hat, rot2
-from .base import Array, Extras
+from .. import kernel
+from ..equations.barrier import barrier_rate, pair_barrier
+from ..equations.clf import goal_clf, rotated_clf
+from ..equations.risk import indicator, responsibility, risk_term
+from ..equations.rows import box_rows, cbf_row, cleared, clf_row, cost
+from ..equations.so import axis_rotation, rotation_angle, turn_axis
+from .base import METHOD_CODE, Array, Formulation
 
 if TYPE_CHECKING:
-    from ..controller import Controller
-    from ..observation import ObservationBatch
+    from ..params import Params
 
-__all__ = ["RoundaboutFormulation", "rotation_axis", "rotation_angle"]
-
-
-def rotation_axis(x: Array, goal: Array) -> Array:
-    """3D turning axis per agent (N, 3): e_z made normal to the goal direction (e_x near vertical)."""
-    dirn = goal - x
-    norm = np.linalg.norm(dirn, axis=1, keepdims=True)
-    h = np.where(norm > 1e-12, dirn / np.where(norm > 1e-12, norm, 1.0), np.array([1.0, 0.0, 0.0]))
-    ez = np.array([0.0, 0.0, 1.0])
-    ref = np.where((np.abs(h @ ez) > 0.95)[:, None], np.array([1.0, 0.0, 0.0]), ez)
-    n = ref - np.einsum("nd,nd->n", ref, h)[:, None] * h
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
+__all__ = ["RoundaboutGains", "FORMULATION", "rows", "risk", "N_EXTRA"]
 
 
-def rotation_angle(Q: Array) -> Array:
-    """The angle θ ∈ [0, π] of rotations (N, d, d) (2D: signed atan2)."""
-    if Q.shape[-1] == 2:
-        return np.arctan2(Q[:, 1, 0], Q[:, 0, 0])
-    return np.arccos(np.clip((np.trace(Q, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+def N_EXTRA(d: int) -> int:  # noqa: N802 - a constant of the layout, by dimension
+    """Rows after the input bounds: 4 on the rotation state (|ω| ≤ ω_max, 0 ≤ θ ≤ θ_cap), 2d on the speed."""
+    return 4 + 2 * d
 
 
-def _axis_rotation(theta: Array, axis: Array) -> Array:
-    """exp(θ n̂) by Rodrigues' formula (N, 3, 3)."""
-    K = hat(axis, 3)
-    s, c = np.sin(theta)[:, None, None], np.cos(theta)[:, None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+class RoundaboutGains(NamedTuple):
+    """The values the roundabout kernel reads (symbols and units: :data:`deadlock_cbf.params.PARAM_DOCS`)."""
+
+    method: int  #: 0 clf-cbf, 1 deadlock-resolution, 2 adaptive
+    omega_c: float
+    scalar_rate: bool
+    u_max: float  #: ≤ 0: unbounded
+    by_risk: bool
+    gamma: float
+    alpha: float
+    p: float
+    q: float
+    c: float
+    steepness: float
+    theta_max: float
+    omega_max: float
+    k_theta: float
+    kappa_theta: float
+    goal_gate: float
+    escape_angle: float
+    stall_speed: float
+    activation_range: float
+    speed_factor: float
 
 
-def _scaled(t: CLFTerms, s: Array) -> CLFTerms:
-    """The CLF terms multiplied by s (N,) (every term is linear in V)."""
-    s1, s2, s3 = s[:, None], s[:, None], s[:, None, None]
-    return CLFTerms(t.V * s, t.grad_V * s1, t.Vq * s, t.grad_Vq * s1, t.dVq_domega * s2, t.hess_Vq * s3,
-                    t.dgrad_domega * s3)
+@njit(cache=True)
+def _neighbours(g, obs, i, hs, grads, centroid):
+    """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,).
+
+    Returns (R_i = max_j −(ḣ_ij + α h_ij)/(r_i + r_j)², number sensed, max_j w_j, Σ_j w_j) with the proximity
+    weight w_j = exp(−max(h_ij/(r_i + r_j)², 0)).
+    """
+    xi, ri = obs.x[i], obs.radius[i]
+    worst = -np.inf
+    count = 0
+    wmax = 0.0
+    wsum = 0.0
+    centroid[:] = 0.0
+    for j in range(obs.other_x.shape[1]):
+        rsum = ri + obs.other_radius[i, j]
+        hs[j] = pair_barrier(g, xi, obs.other_x[i, j], rsum, grads[j])
+        if not obs.mask[i, j]:
+            continue
+        count += 1
+        hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j], obs.other_static[i, j])
+        worst = max(worst, risk_term(hdot, hs[j], g.alpha) / (rsum * rsum))
+        w = np.exp(-max(hs[j] / (rsum * rsum), 0.0))
+        wmax = max(wmax, w)
+        wsum += w
+        for a in range(xi.shape[0]):
+            centroid[a] += w * obs.other_x[i, j, a]
+    return worst, count, wmax, wsum
 
 
-class RoundaboutFormulation:
-    """The deadlock-free default formulation (module docstring; docs/formulation.md)."""
+@njit(cache=True)
+def risk(g, obs, i):
+    """The scale-free worst-neighbour risk R_i (what agent i broadcasts)."""
+    K, d = obs.other_x.shape[1], obs.x.shape[1]
+    return _neighbours(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d))[0]
 
-    def _risk(self, ctl: Controller, obs: ObservationBatch) -> tuple[Array, Array, BarrierTerms]:
-        """Risk R_i (N,), h_ij/(r_i + r_j)² (N, K) and the barrier terms they came from."""
-        p = ctl.params
-        rs2 = (obs.radius[:, None] + obs.other_radius) ** 2
-        bar = ctl.barrier.evaluate(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
-        hdot = np.einsum("nkd,nkd->nk", bar.grad, obs.u_last[:, None, :] - ctl.others_u(obs))
-        term = np.where(obs.mask, -(hdot + p.alpha * bar.h) / rs2, -np.inf)
-        risk = term.max(axis=1, initial=-np.inf)
-        return risk, bar.h / rs2, bar
 
-    def risk(self, ctl: Controller, obs: ObservationBatch) -> Array:
-        return self._risk(ctl, obs)[0]
+@njit(cache=True)
+def rows(g, obs, i, qp):
+    """Agent i's roundabout QP into row i of ``qp`` (module docstring)."""
+    d, K, k = obs.x.shape[1], obs.other_x.shape[1], qp.A.shape[2] - obs.x.shape[1] - 1
+    A, b, present = cleared(qp, i)
+    buf = np.empty(K * (d + 1) + d * (k + 7) + k + d * d)
+    hs, grads = buf[:K], buf[K:K * (d + 1)].reshape((K, d))
+    o = K * (d + 1)
+    centroid, a, work = buf[o:o + d], buf[o + d:o + 2 * d], buf[o + 2 * d:o + 6 * d]
+    ctr = buf[o + 6 * d:o + 7 * d]
+    dga = buf[o + 7 * d:o + d * (k + 7)].reshape((d, k))
+    o += d * (k + 7)
+    dvq, Qi = buf[o:o + k], buf[o + k:o + k + d * d].reshape((d, d))
+    xi, gi, ri = obs.x[i], obs.goal[i], obs.radius[i]
+    R, count, wmax, wsum = _neighbours(g, obs, i, hs, grads, centroid)
+    dist2 = goal_clf(xi, gi)
+    gate = 1.0 - np.exp(-dist2 / (g.goal_gate * ri) ** 2)
+    if g.method == 2:
+        zeta = (indicator(R, g.c, g.steepness) if count > 0 else 0.0) * wmax ** (1.0 / g.activation_range) * gate
+    elif g.method == 1:
+        zeta = wmax * gate
+    else:
+        zeta = 0.0
+    for c in range(d):
+        ctr[c] = centroid[c] / wsum if wsum > 0 else xi[c]
+    theta = min(max(rotation_angle(obs.Q[i]), 0.0), g.escape_angle)
+    axis = qp.axis[i]
+    if d == 3:
+        turn_axis(xi, gi, axis)
+    axis_rotation(theta, axis, Qi)
+    scale = 1.0 / ri
+    Vq = rotated_clf(xi, gi, Qi, ctr, a, dvq, dga, work)
+    if d == 3:  # one scalar rate about the axis n_i, in column 0
+        rate = dvq[0] * axis[0] + dvq[1] * axis[1] + dvq[2] * axis[2]
+        dvq[:] = 0.0
+        dvq[0] = rate
+    if g.method == 0:
+        dvq[:] = 0.0
+    b[0] = clf_row(A[0], xi, gi, dist2, a, dvq, Vq, zeta, g.gamma, scale)
+    present[0] = True
+    for j in range(K):
+        if obs.mask[i, j]:
+            w = responsibility(R, obs.other_risk[i, j], obs.other_static[i, j], g.by_risk)
+            b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, g.alpha)
+            present[1 + j] = True
+    r = 1 + 2 * K
+    if g.u_max > 0.0:
+        r = box_rows(A, b, present, r, 0, d, g.u_max, g.u_max)
+    # the rotation state: |ω| ≤ ω_max and the CBF keeping 0 ≤ θ ≤ θ_cap (ω ≤ κ(θ_cap − θ), −ω ≤ κθ)
+    speed = 0.0
+    for c in range(d):
+        speed += obs.u_last[i, c] ** 2
+    speed = np.sqrt(speed)
+    stall = np.exp(-(speed / (g.stall_speed * g.gamma * ri)) ** 2) * gate
+    cap = g.theta_max + stall * (g.escape_angle - g.theta_max)
+    r = box_rows(A, b, present, r, d, 1, g.omega_max, g.omega_max)
+    r = box_rows(A, b, present, r, d, 1, max(g.kappa_theta * (cap - theta), -g.omega_max), g.kappa_theta * theta)
+    u_cap = g.speed_factor * g.gamma * max(np.sqrt(dist2), ri)
+    box_rows(A, b, present, r, 0, d, u_cap, u_cap)
+    cost(qp.H[i], qp.f[i], d, k, g.p, g.q * ri * ri, g.k_theta * (zeta * cap - theta))
+    qp.zeta[i] = zeta
+    qp.risk[i] = R
+    qp.degenerate[i] = False
 
-    def build(self, ctl: Controller, obs: ObservationBatch) -> tuple[QPBatch, Extras]:
-        p = ctl.params
-        n, d = obs.x.shape
-        risk, h_scaled, bar = self._risk(ctl, obs)
-        sensed = obs.mask.any(axis=1)
-        gate = 1.0 - np.exp(-np.sum((obs.x - obs.goal) ** 2, axis=1) / (p.goal_gate * obs.radius) ** 2)
-        w = np.where(obs.mask, np.exp(-np.maximum(h_scaled, 0.0)), 0.0)
-        if ctl.method == "adaptive":
-            near = w.max(axis=1, initial=0.0) ** (1.0 / p.activation_range)
-            zeta = np.where(sensed, expit(p.steepness * (risk - p.c)), 0.0) * near * gate
-        elif ctl.method == "deadlock-resolution":  # always on, weighted by proximity as Reis's ψ(h)
-            zeta = w.max(axis=1, initial=0.0) * gate
-        else:
-            zeta = np.zeros(n)
-        wsum = w.sum(axis=1)
-        centroid = np.where(
-            (wsum > 0)[:, None], np.einsum("nk,nkd->nd", w, obs.other_x) / np.where(wsum > 0, wsum, 1.0)[:, None],
-            obs.x)
 
-        theta = np.clip(rotation_angle(obs.Q), 0.0, p.escape_angle)
-        # wedge escape: an agent that stalls away from its goal may turn its goal further, up to θ_esc
-        speed = np.linalg.norm(obs.u_last, axis=1)
-        stall = np.exp(-((speed / (p.stall_speed * p.gamma * obs.radius)) ** 2)) * gate
-        cap = p.theta_max + stall * (p.escape_angle - p.theta_max)
-        if d == 2:
-            Q, axis = rot2(theta), None
-        else:
-            axis = rotation_axis(obs.x, obs.goal)
-            Q = _axis_rotation(theta, axis)
-        clf = _scaled(ctl.clf.evaluate(obs.x, obs.goal, Q, centroid), 1.0 / obs.radius)
-        if axis is not None:  # one scalar rate about n_i, in column 0
-            rate = np.einsum("nk,nk->n", clf.dVq_domega, axis)
-            dv = np.zeros_like(clf.dVq_domega)
-            dv[:, 0] = rate
-            clf = clf._replace(dVq_domega=dv)
-        if ctl.method == "clf-cbf":
-            clf = clf._replace(dVq_domega=np.zeros_like(clf.dVq_domega))
+kernel.register(RoundaboutGains, rows, risk)
 
-        weight = ctl.weights(obs, risk)
-        k_rot = clf.dVq_domega.shape[1]
-        nv = d + k_rot + 1
-        A = np.zeros((n, 4 + 2 * d, nv))
-        A[:, 0, d], A[:, 1, d], A[:, 2, d], A[:, 3, d] = 1.0, -1.0, 1.0, -1.0
-        A[:, 4:4 + d, :d] = np.eye(d)
-        A[:, 4 + d:, :d] = -np.eye(d)
-        u_cap = p.speed_factor * p.gamma * np.maximum(np.linalg.norm(obs.x - obs.goal, axis=1), obs.radius)
-        b = np.concatenate([np.stack([np.full(n, p.omega_max), np.full(n, p.omega_max),
-                                      np.maximum(p.kappa_theta * (cap - theta), -p.omega_max),
-                                      p.kappa_theta * theta], axis=1), np.repeat(u_cap[:, None], 2 * d, axis=1)],
-                           axis=1)
-        extra = (A, b, np.ones((n, 4 + 2 * d), dtype=bool))
-        omega_nom = np.zeros((n, k_rot))
-        omega_nom[:, 0] = p.k_theta * (zeta * cap - theta)
-        qp = build_qp(p, clf, bar, None, zeta, weight, obs.mask, None, omega_nominal=omega_nom,
-                      q_scale=obs.radius**2, extra=extra)
-        return qp, Extras(zeta=zeta, risk=risk, degenerate=np.zeros(n, dtype=bool), axis=axis)
 
-    def next_rotation(self, ctl: Controller, Q: Array, omega: Array, axis: Array | None, dt: float) -> Array:
-        """θ⁺ = clip(θ + dt·ω, 0, θ_max); 3D: the rate is ω·n_i about the step's axis n_i."""
-        theta_max = ctl.params.escape_angle
-        if axis is None:
-            return rot2(np.clip(rotation_angle(Q) + dt * omega[:, 0], 0.0, theta_max))
-        rate = np.einsum("nk,nk->n", omega, axis)
-        return _axis_rotation(np.clip(rotation_angle(Q) + dt * rate, 0.0, theta_max), axis)
+def _gains(p: Params, method: str, d: int) -> RoundaboutGains:
+    return RoundaboutGains(
+        method=METHOD_CODE[method], omega_c=p.omega_c, scalar_rate=True,
+        u_max=-1.0 if p.u_max is None else p.u_max, by_risk=p.responsibility == "risk", gamma=p.gamma,
+        alpha=p.alpha, p=p.p, q=p.q, c=p.c, steepness=p.steepness, theta_max=p.theta_max, omega_max=p.omega_max,
+        k_theta=p.k_theta, kappa_theta=p.kappa_theta, goal_gate=p.goal_gate, escape_angle=p.escape_angle,
+        stall_speed=p.stall_speed, activation_range=p.activation_range, speed_factor=p.speed_factor)
 
-    def broadcast_velocity(self, ctl: Controller, previous: Array, u: Array, dt: float) -> Array:
-        """ū⁺ = ū + (1 − exp(−dt/τ))(u − ū): the first-order low-pass of the applied velocity."""
-        return previous + (1.0 - np.exp(-dt / ctl.params.risk_tau)) * (u - previous)
+
+@njit(cache=True)
+def _rotate(Q, omega, axis, dt, top, out):
+    for i in range(Q.shape[0]):
+        rate = omega[i, 0]
+        if Q.shape[1] == 3:
+            rate = omega[i, 0] * axis[i, 0] + omega[i, 1] * axis[i, 1] + omega[i, 2] * axis[i, 2]
+        theta = min(max(rotation_angle(Q[i]) + dt * rate, 0.0), top)
+        axis_rotation(theta, axis[i], out[i])
+
+
+def _next_rotation(p: Params, method: str, Q: Array, omega: Array, axis: Array, dt: float) -> Array:
+    """θ⁺ = clip(θ + dt·ω, 0, θ_esc); 3D: the rate is ω·n_i about the step's axis n_i."""
+    out = np.empty_like(Q)
+    _rotate(np.ascontiguousarray(Q), np.ascontiguousarray(omega), np.ascontiguousarray(axis), dt, p.escape_angle,
+            out)
+    return out
+
+
+def _broadcast(p: Params, previous: Array, u: Array, dt: float) -> Array:
+    """ū⁺ = ū + (1 − exp(−dt/τ))(u − ū): the first-order low-pass of the applied velocity."""
+    return previous + (1.0 - np.exp(-dt / p.risk_tau)) * (u - previous)
+
+
+FORMULATION = Formulation(
+    name="roundabout",
+    parameters=("theta_max", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "activation_range",
+                "speed_factor", "escape_angle", "stall_speed"),
+    gains=_gains, n_extra=N_EXTRA, next_rotation=_next_rotation, broadcast_velocity=_broadcast,
+    initial_angle=lambda p: 0.0, scalar_rate=True,
+)

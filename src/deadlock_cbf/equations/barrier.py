@@ -1,0 +1,52 @@
+"""The pairwise collision barrier of the paper (Eq. 3, Section V) and its rate.
+
+    h_ij = ‖x_i − x_j‖² − (r_i + r_j)²,   ∇_{x_i} h_ij = 2(x_i − x_j),   ∂²h_ij/∂x_i² = 2I.
+
+Static obstacles use the same form with the obstacle's centre and radius.  A formulation may use another barrier
+by registering it for its gains record (:func:`pair_barrier`, docs/extending.md).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numba.extending import overload
+
+__all__ = ["distance_barrier", "barrier_rate", "pair_barrier", "BARRIERS"]
+
+
+@njit(cache=True)
+def distance_barrier(xi: np.ndarray, xj: np.ndarray, rsum: float, grad: np.ndarray) -> float:
+    """h_ij (Eq. 3) for centres xi, xj (d,) and radius sum r_i + r_j; ∇_{x_i}h_ij into ``grad`` (d,)."""
+    h = -rsum * rsum
+    for a in range(xi.shape[0]):
+        e = xi[a] - xj[a]
+        grad[a] = 2.0 * e
+        h += e * e
+    return h
+
+
+@njit(cache=True)
+def barrier_rate(grad: np.ndarray, ui: np.ndarray, uj: np.ndarray, static: bool) -> float:
+    """ḣ_ij = ∇_{x_i}h_ijᵀ(u_i − u_j) for single integrators (u_j = 0 for a static obstacle) (Eq. 17)."""
+    s = 0.0
+    for a in range(grad.shape[0]):
+        s += grad[a] * (ui[a] - (0.0 if static else uj[a]))
+    return s
+
+
+#: gains-record class -> compiled barrier with the signature of :func:`distance_barrier`; absent: Eq. 3
+BARRIERS: dict[Any, Any] = {}
+
+
+def pair_barrier(g, xi, xj, rsum, grad):  # noqa: ANN001, ANN201 - typed by numba through the overload below
+    """h_ij and ∇_{x_i}h_ij of the formulation whose gains record is ``g`` (compiled code only)."""
+    raise NotImplementedError("pair_barrier is only callable from compiled code")
+
+
+@overload(pair_barrier)
+def _pair_barrier(g, xi, xj, rsum, grad):  # noqa: ANN001, ANN202
+    fn = BARRIERS.get(getattr(g, "instance_class", None), distance_barrier)
+    return lambda g, xi, xj, rsum, grad: fn(xi, xj, rsum, grad)

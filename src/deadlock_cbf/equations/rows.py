@@ -1,0 +1,87 @@
+"""The row families and the cost of an agent's QP over z = [u (d), ω (k), δ (1)] (Eq. 7 and Eq. 20).
+
+    min  ‖u‖² + q s (‖ω − ω_nom‖²) + pδ²  = ½ zᵀ diag(H) z + fᵀz + const     (Eq. 20; s a formulation's scale)
+    (1−ζ)(∇Vᵀu + γV) + ζ(∇ₓV_qᵀu + (∂V_q/∂ω)ᵀω + γV_q) ≤ δ                  (Eq. 20a; Eq. 7 with ζ = 0)
+    −∇_{x_i}h_ijᵀ u ≤ W_i α h_ij                                              (Eq. 20b)
+    −∇ₓh_Dᵀ u − (∂h_D/∂ω)ᵀ ω ≤ β h_D                                          (Eq. 20c, ζ divided out)
+
+A row is written as A[r] z ≤ b[r]; ``present[r]`` says whether it is in the QP (absent rows are masked, never
+deleted, so all agents' QPs share one shape).  The factor ζ of Eq. 20c is divided out: ζ(ḣ_D + βh_D) ≥ 0 is the
+same constraint for every ζ > 0, so the adaptive switch drops the row when ζ < ζ_min (reference.md pitfall 2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["cleared", "clf_row", "cbf_row", "aux_row", "box_rows", "cost"]
+
+
+@njit(cache=True)
+def cleared(qp, i):  # noqa: ANN001, ANN201 - a kernel.QPArrays record
+    """Agent i's rows of ``qp`` (A (m, n), b (m,), present (m,)), zeroed and all absent."""
+    A, b, present = qp.A[i], qp.b[i], qp.present[i]
+    A[:] = 0.0
+    b[:] = 0.0
+    present[:] = False
+    return A, b, present
+
+
+@njit(cache=True)
+def clf_row(A: np.ndarray, x: np.ndarray, goal: np.ndarray, V: float, a: np.ndarray,
+            dvq: np.ndarray, Vq: float, zeta: float, gamma: float, scale: float) -> float:
+    """Eq. 20a into row A (n,), returns its bound; ``scale`` multiplies V and V_q (a formulation's units)."""
+    d, k = x.shape[0], dvq.shape[0]
+    for c in range(d):
+        A[c] = ((1.0 - zeta) * 2.0 * (x[c] - goal[c]) + zeta * a[c]) * scale
+    for lc in range(k):
+        A[d + lc] = zeta * dvq[lc] * scale
+    A[d + k] = -1.0
+    return -gamma * ((1.0 - zeta) * V + zeta * Vq) * scale
+
+
+@njit(cache=True)
+def cbf_row(A: np.ndarray, grad_h: np.ndarray, h: float, weight: float, alpha: float) -> float:
+    """Eq. 20b into row A (n,) (−∇hᵀu ≤ W α h); returns the bound."""
+    for c in range(grad_h.shape[0]):
+        A[c] = -grad_h[c]
+    return weight * alpha * h
+
+
+@njit(cache=True)
+def aux_row(A: np.ndarray, gx: np.ndarray, gw: np.ndarray, h_d: float, beta: float) -> float:
+    """Eq. 20c into row A (n,) (−∇ₓh_Dᵀu − (∂h_D/∂ω)ᵀω ≤ β h_D); returns the bound."""
+    d = gx.shape[0]
+    for c in range(d):
+        A[c] = -gx[c]
+    for lc in range(gw.shape[0]):
+        A[d + lc] = -gw[lc]
+    return beta * h_d
+
+
+@njit(cache=True)
+def box_rows(A: np.ndarray, b: np.ndarray, present: np.ndarray, r0: int, col0: int, count: int,
+             upper: float, lower: float) -> int:
+    """Rows z_c ≤ upper (count rows), then −z_c ≤ lower, for c = col0 … col0 + count − 1; returns the next row."""
+    for c in range(count):
+        A[r0 + c, col0 + c] = 1.0
+        A[r0 + count + c, col0 + c] = -1.0
+        b[r0 + c] = upper
+        b[r0 + count + c] = lower
+        present[r0 + c] = True
+        present[r0 + count + c] = True
+    return r0 + 2 * count
+
+
+@njit(cache=True)
+def cost(H: np.ndarray, f: np.ndarray, d: int, k: int, p: float, q: float, omega_nominal: float) -> None:
+    """diag(H) = 2·[1…1, q…q, p] and f = −2q ω_nom on the first rate (0 elsewhere): the cost of Eq. 20."""
+    for c in range(d + k + 1):
+        f[c] = 0.0
+    for c in range(d):
+        H[c] = 2.0
+    for lc in range(k):
+        H[d + lc] = 2.0 * q
+    H[d + k] = 2.0 * p
+    f[d] = -2.0 * q * omega_nominal

@@ -1,0 +1,213 @@
+"""The compiled engine: every agent's QP rows built by its formulation's kernel and solved, in one call.
+
+A formulation registers, for its gains record (a NamedTuple of named parameter values), a compiled ``rows``
+function that writes agent i's QP from agent i's own row of the observation arrays, and a compiled ``risk``
+function (:func:`register`).  The drivers below are generic: numba resolves :func:`agent_rows` and
+:func:`agent_risk` by the type of the gains record at compile time, so the batched simulator, the other QP
+backends (rows only) and the one-robot path all run the same composition of :mod:`deadlock_cbf.equations`.
+Each agent's QP uses only its own observation (decentralized); a batch only shares the call, split over threads.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit, prange
+from numba.extending import overload
+
+from .batched import PARALLEL_MIN, active_one, chunks, solve_one, workspace
+from .fallback import finish_one
+
+__all__ = ["ObsArrays", "QPArrays", "register", "registered", "agent_rows", "agent_risk", "rows_only",
+           "rows_and_solve", "risks", "single"]
+
+
+class ObsArrays(NamedTuple):
+    """N agents' observations as the kernels read them (see :class:`~deadlock_cbf.observation.ObservationBatch`)."""
+
+    x: np.ndarray  #: (N, d)
+    goal: np.ndarray  #: (N, d)
+    radius: np.ndarray  #: (N,)
+    Q: np.ndarray  #: (N, d, d)
+    u_last: np.ndarray  #: (N, d)
+    other_x: np.ndarray  #: (N, K, d)
+    other_radius: np.ndarray  #: (N, K)
+    other_u: np.ndarray  #: (N, K, d)
+    other_risk: np.ndarray  #: (N, K), NaN where not broadcast
+    other_static: np.ndarray  #: (N, K) obstacle slots
+    mask: np.ndarray  #: (N, K) sensed slots
+
+
+class QPArrays(NamedTuple):
+    """N QPs min ½ zᵀ diag(H) z + fᵀz s.t. A z ≤ b (rows where ``present``) and what the formulation reports."""
+
+    A: np.ndarray  #: (N, m, n)
+    b: np.ndarray  #: (N, m)
+    present: np.ndarray  #: (N, m)
+    H: np.ndarray  #: (N, n) diagonal of the Hessian
+    f: np.ndarray  #: (N, n)
+    zeta: np.ndarray  #: (N,) indicator ζ_i
+    risk: np.ndarray  #: (N,) risk R_i
+    degenerate: np.ndarray  #: (N,) Remark 3 pre-check: a present auxiliary row has D ≈ 0
+    axis: np.ndarray  #: (N, 3) axis of a scalar 3D rotation rate (zeros where unused)
+
+    @classmethod
+    def empty(cls, n: int, m: int, nv: int) -> QPArrays:
+        return cls(np.empty((n, m, nv)), np.empty((n, m)), np.empty((n, m), dtype=np.bool_), np.empty((n, nv)),
+                   np.empty((n, nv)), np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_), np.zeros((n, 3)))
+
+
+#: gains-record class -> (rows, risk) compiled functions of its formulation
+_KERNELS: dict[type, tuple[Any, Any]] = {}
+
+
+def register(gains: type, rows: Any, risk: Any) -> None:
+    """Make ``rows(g, obs, i, qp)`` and ``risk(g, obs, i) -> float`` the kernels of records of class ``gains``."""
+    import inspect
+
+    from ._numba_cache import EXTRA_SOURCES
+
+    _KERNELS[gains] = (rows, risk)
+    for fn in (rows, risk):  # the drivers carry this code: its module's edits must invalidate their cache
+        path = inspect.getsourcefile(getattr(fn, "py_func", fn))
+        if path:
+            EXTRA_SOURCES.add(str(path))
+
+
+def registered(gains: type) -> bool:
+    return gains in _KERNELS
+
+
+def agent_rows(g, obs, i, qp):  # noqa: ANN001, ANN201 - resolved by numba through the overload below
+    """Agent i's QP rows into row i of ``qp`` by the formulation of ``g`` (compiled code only)."""
+    raise NotImplementedError("agent_rows is only callable from compiled code")
+
+
+def agent_risk(g, obs, i):  # noqa: ANN001, ANN201
+    """Agent i's risk R_i by the formulation of ``g`` (compiled code only)."""
+    raise NotImplementedError("agent_risk is only callable from compiled code")
+
+
+def _kernel_of(g: Any, which: int) -> Any:
+    cls = getattr(g, "instance_class", None)
+    if cls not in _KERNELS:
+        return None
+    return _KERNELS[cls][which]
+
+
+@overload(agent_rows)
+def _agent_rows(g, obs, i, qp):  # noqa: ANN001, ANN202
+    fn = _kernel_of(g, 0)
+    if fn is not None:
+        return lambda g, obs, i, qp: fn(g, obs, i, qp)
+    return None
+
+
+@overload(agent_risk)
+def _agent_risk(g, obs, i):  # noqa: ANN001, ANN202
+    fn = _kernel_of(g, 1)
+    if fn is not None:
+        return lambda g, obs, i: fn(g, obs, i)
+    return None
+
+
+@njit(cache=True)
+def _rows(g, obs, qp):
+    for i in range(obs.x.shape[0]):
+        agent_rows(g, obs, i, qp)
+
+
+@njit(cache=True, parallel=True)
+def _solve_parallel(g, obs, qp, z, lam, status, n_chunks):
+    n = obs.x.shape[0]
+    for ch in prange(n_chunks):
+        ws = workspace(qp.A.shape[1], qp.A.shape[2])
+        for i in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
+            agent_rows(g, obs, i, qp)
+            status[i] = solve_one(qp.H[i], qp.f[i], qp.A[i], qp.b[i], qp.present[i], z[i], lam[i], ws)
+
+
+@njit(cache=True)
+def _solve_serial(g, obs, qp, z, lam, status):
+    ws = workspace(qp.A.shape[1], qp.A.shape[2])
+    for i in range(obs.x.shape[0]):
+        agent_rows(g, obs, i, qp)
+        status[i] = solve_one(qp.H[i], qp.f[i], qp.A[i], qp.b[i], qp.present[i], z[i], lam[i], ws)
+
+
+@njit(cache=True)
+def _risks(g, obs, out):
+    for i in range(obs.x.shape[0]):
+        out[i] = agent_risk(g, obs, i)
+
+
+def rows_only(g: Any, obs: ObsArrays, m: int, nv: int) -> QPArrays:
+    """Every agent's QP (no solve), for the other QP backends and for inspection."""
+    qp = QPArrays.empty(obs.x.shape[0], m, nv)
+    _rows(g, obs, qp)
+    return qp
+
+
+def rows_and_solve(g: Any, obs: ObsArrays, m: int, nv: int) -> tuple[QPArrays, np.ndarray, np.ndarray, np.ndarray]:
+    """Every agent's QP built and solved in one compiled call: (qp, z (N, n), λ (N, m), status (N,))."""
+    n = obs.x.shape[0]
+    qp = QPArrays.empty(n, m, nv)
+    z, lam, status = np.empty((n, nv)), np.empty((n, m)), np.empty(n, dtype=np.int64)
+    if n >= PARALLEL_MIN:
+        _solve_parallel(g, obs, qp, z, lam, status, chunks(n))
+    else:
+        _solve_serial(g, obs, qp, z, lam, status)
+    return qp, z, lam, status
+
+
+def risks(g: Any, obs: ObsArrays) -> np.ndarray:
+    """Each agent's risk R_i (N,), as it broadcasts it."""
+    out = np.empty(obs.x.shape[0])
+    _risks(g, obs, out)
+    return out
+
+
+@njit(cache=True)
+def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, tol, out, rows):
+    """One agent's command from its own observation arrays: rows, solve, active rows and the Remark 3 fallback.
+
+    u (d,) and ω (k,) go into ``out`` (d + k,), the active and the present rows into ``rows`` (2, m);
+    returns (δ, ζ, R, fallback, status).  ``nrisk`` is empty when no risk was broadcast.
+    """
+    d = x.shape[0]
+    kn = nx.shape[0]
+    k = kn + ox.shape[0]
+    m, nv = rows.shape[1], out.shape[0] + 1
+    obs = ObsArrays(x.reshape((1, d)), goal.reshape((1, d)), np.full(1, radius), Q.reshape((1, d, d)),
+                    u_last.reshape((1, d)), np.empty((1, k, d)), np.empty((1, k)), np.zeros((1, k, d)),
+                    np.full((1, k), np.nan), np.zeros((1, k), dtype=np.bool_), np.ones((1, k), dtype=np.bool_))
+    for j in range(k):
+        if j < kn:
+            obs.other_radius[0, j] = nr[j]
+            for a in range(d):
+                obs.other_x[0, j, a] = nx[j, a]
+                obs.other_u[0, j, a] = nu[j, a]
+            if nrisk.shape[0] == kn:
+                obs.other_risk[0, j] = nrisk[j]
+        else:
+            obs.other_radius[0, j] = orad[j - kn]
+            obs.other_static[0, j] = True
+            for a in range(d):
+                obs.other_x[0, j, a] = ox[j - kn, a]
+    qp = QPArrays(np.empty((1, m, nv)), np.empty((1, m)), np.empty((1, m), dtype=np.bool_), np.empty((1, nv)),
+                  np.empty((1, nv)), np.empty(1), np.empty(1), np.empty(1, dtype=np.bool_), np.zeros((1, 3)))
+    agent_rows(g, obs, 0, qp)
+    z, lam = np.empty(nv), np.empty(m)
+    status = solve_one(qp.H[0], qp.f[0], qp.A[0], qp.b[0], qp.present[0], z, lam, workspace(m, nv))
+    active, present = rows[0], rows[1]
+    active[:] = False
+    if status == 0:
+        active_one(qp.A[0], qp.b[0], qp.present[0], z, tol, active)
+    u, omega = out[:d], out[d:]
+    delta, fallback = finish_one(z, status, qp.degenerate[0], qp.axis[0, :omega.shape[0]],
+                                 g.scalar_rate and d == 3, g.method != 0, g.omega_c, u, omega)
+    if fallback:
+        active[:] = False
+    present[:] = qp.present[0]
+    return delta, qp.zeta[0], qp.risk[0], fallback, status

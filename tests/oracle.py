@@ -1,0 +1,263 @@
+"""TEST ORACLE ONLY: a readable NumPy restatement of every agent's QP, vectorized over agents.
+
+The library defines each equation once, in compiled code (``deadlock_cbf.equations``, composed by
+``deadlock_cbf.formulations``).  This module restates them independently, in NumPy with general Hessians, so that
+tests can compare the two: rows, costs, ζ, R and commands.  Nothing in ``src/`` imports it.
+
+Shapes: N agents, K sensed others (padded), d ∈ {2, 3}, k = d(d−1)/2.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.special import expit
+
+from deadlock_cbf.params import Params
+from deadlock_cbf.qp import QPBatch, RowLayout
+from deadlock_cbf.rotation import hat, o_operator, rot2
+
+D_TOL = 1e-10
+RISK_FLOOR = 1e-9
+
+
+class CLF(NamedTuple):
+    V: np.ndarray
+    grad_V: np.ndarray
+    Vq: np.ndarray
+    grad_Vq: np.ndarray
+    dVq_domega: np.ndarray
+    hess_Vq: np.ndarray
+    dgrad_domega: np.ndarray
+
+
+def barrier(x, other_x, rsum):
+    """Eq. 3: h (N, K), ∇h (N, K, d), ∂²h = 2I."""
+    e = x[:, None, :] - other_x
+    return np.einsum("nkd,nkd->nk", e, e) - rsum**2, 2.0 * e, 2.0 * np.eye(x.shape[1])[None, None]
+
+
+def rotated_clf(x, goal, Q, center):
+    """Eq. 11–12 for V = ‖x − g‖² (general-Hessian forms)."""
+    e = x - goal
+    rel = x - center
+    ey = np.einsum("nij,nj->ni", Q, rel) + center - goal
+    hess = np.broadcast_to(2.0 * np.eye(x.shape[1]), Q.shape)
+    a = np.einsum("nji,nj->ni", Q, 2.0 * ey)
+    O_rel = o_operator(rel)
+    return CLF(np.einsum("ni,ni->n", e, e), 2.0 * e, np.einsum("ni,ni->n", ey, ey), a,
+               np.einsum("nik,ni->nk", O_rel, a), hess, hess @ O_rel - o_operator(a))
+
+
+def collinearity(clf, grad_h, hess_h):
+    """Eq. 14, 16: D, ∇ₓD, ∂D/∂ω, and ½‖a‖²‖b‖²."""
+    a = clf.grad_Vq[:, None, :]
+    b = grad_h
+    aa, bb, ab = (np.einsum("nkd,nkd->nk", u, v) for u, v in ((a + 0 * b, a + 0 * b), (b, b), (a + 0 * b, b)))
+    Pb_a = bb[..., None] * a - ab[..., None] * b
+    Pa_b = aa[..., None] * b - ab[..., None] * a
+    mv = lambda M, v: (M @ v[..., None])[..., 0]  # noqa: E731
+    grad_x = mv(clf.hess_Vq[:, None], Pb_a) + mv(hess_h, Pa_b)
+    dadw = np.broadcast_to(clf.dgrad_domega[:, None], b.shape + clf.dgrad_domega.shape[-1:])
+    grad_w = np.einsum("nkdl,nkd->nkl", dadw, Pb_a)
+    return 0.5 * aa * bb - 0.5 * ab**2, grad_x, grad_w, 0.5 * aa * bb
+
+
+def others_u(obs):
+    return np.where(obs.other_static[..., None], 0.0, obs.other_u)
+
+
+def weights(p, obs, risk):
+    """Lemma 2."""
+    if p.responsibility == "equal":
+        w = np.full(obs.mask.shape, 0.5)
+    else:
+        ri = np.maximum(risk, RISK_FLOOR)[:, None]
+        rj = np.maximum(np.nan_to_num(obs.other_risk, nan=1.0), RISK_FLOOR)
+        w = rj / (ri + rj)
+    return np.where(obs.other_static, 1.0, w)
+
+
+def assemble(p, clf, h, grad_h, aux, zeta, weight, mask, aux_mask, n_extra=0, omega_nom=None, q_scale=None,
+             extra=None):
+    """Eq. 20a–c, bounds and extras; cost ‖u‖² + q s‖ω − ω_nom‖² + pδ²."""
+    n, d = clf.grad_V.shape
+    k = clf.dVq_domega.shape[1]
+    K = mask.shape[1]
+    lay = RowLayout(n_others=K, dim=d, n_rot=k, bounded=p.u_max is not None, n_extra=n_extra)
+    nv, m = lay.n_vars, lay.n_rows
+    A, b, present = np.zeros((n, m, nv)), np.zeros((n, m)), np.zeros((n, m), dtype=bool)
+    z1 = zeta[:, None]
+    A[:, 0, :d] = (1.0 - z1) * clf.grad_V + z1 * clf.grad_Vq
+    A[:, 0, d:d + k] = z1 * clf.dVq_domega
+    A[:, 0, -1] = -1.0
+    b[:, 0] = -p.gamma * ((1.0 - zeta) * clf.V + zeta * clf.Vq)
+    present[:, 0] = True
+    A[:, lay.cbf, :d] = -grad_h
+    b[:, lay.cbf] = weight * p.alpha * h
+    present[:, lay.cbf] = mask
+    if aux is not None:
+        h_D, gx, gw = aux
+        A[:, lay.aux, :d] = -gx
+        A[:, lay.aux, d:d + k] = -gw
+        b[:, lay.aux] = p.beta * h_D
+        present[:, lay.aux] = aux_mask
+    if lay.bounded:
+        A[:, lay.bounds, :d] = np.concatenate([np.eye(d), -np.eye(d)])
+        b[:, lay.bounds] = p.u_max
+        present[:, lay.bounds] = True
+    if extra is not None:
+        A[:, lay.extra], b[:, lay.extra] = extra
+        present[:, lay.extra] = True
+    q = p.q * (np.ones(n) if q_scale is None else q_scale)[:, None]
+    H = np.concatenate([np.full((n, d), 2.0), np.repeat(2.0 * q, k, axis=1), np.full((n, 1), 2.0 * p.p)], axis=1)
+    f = np.zeros((n, nv))
+    if omega_nom is not None:
+        f[:, d:d + k] = -2.0 * q * omega_nom
+    return QPBatch(H_diag=H, f=f, A=A, b=b, present=present, layout=lay)
+
+
+# ---------------------------------------------------------------------------------------------- paper (Eq. 7, 20)
+def paper_risk(p, obs):
+    """Eq. 17 and the number sensed."""
+    h, gh, _ = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
+    hdot = np.einsum("nkd,nkd->nk", gh, obs.u_last[:, None, :] - others_u(obs))
+    term = np.where(obs.mask, -hdot - p.alpha * h, 0.0)
+    count = obs.mask.sum(axis=1)
+    return p.phi + term.sum(axis=1) / np.maximum(count, 1), count
+
+
+def paper_build(p: Params, method: str, obs):
+    n, d = obs.x.shape
+    h, gh, hh = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
+    risk, count = paper_risk(p, obs)
+    if method == "adaptive":
+        zeta = np.where(count > 0, expit(p.steepness * (risk - p.c)), 0.0)  # Eq. 18
+    else:
+        zeta = np.full(n, 1.0 if method == "deadlock-resolution" else 0.0)
+    center = np.zeros(d) if p.rotation_center is None else np.asarray(p.rotation_center)
+    clf = rotated_clf(obs.x, obs.goal, obs.Q, np.broadcast_to(center, obs.x.shape))
+    aux, aux_mask, degenerate = None, None, np.zeros(n, dtype=bool)
+    if method != "clf-cbf":
+        D, gDx, gDw, scale = collinearity(clf, gh, hh)
+        s = h / p.psi_width
+        psi = np.exp(-(s**2))
+        dpsi = -2.0 * s / p.psi_width * psi
+        gap = D - p.epsilon
+        aux = (psi * gap, psi[..., None] * gDx + (dpsi * gap)[..., None] * gh, psi[..., None] * gDw)
+        aux_mask = obs.mask & (zeta >= p.zeta_min)[:, None] & (psi > p.psi_min)
+        degenerate = (aux_mask & (D <= D_TOL * scale)).any(axis=1)
+    else:
+        clf = clf._replace(dVq_domega=np.zeros_like(clf.dVq_domega))
+    qp = assemble(p, clf, h, gh, aux, zeta, weights(p, obs, risk), obs.mask, aux_mask)
+    qp.zeta, qp.risk, qp.degenerate = zeta, risk, degenerate
+    return qp
+
+
+# ------------------------------------------------------------------------------------------------ roundabout
+def _axis(x, goal):
+    dirn = goal - x
+    norm = np.linalg.norm(dirn, axis=1, keepdims=True)
+    hd = np.where(norm > 1e-12, dirn / np.where(norm > 1e-12, norm, 1.0), np.array([1.0, 0.0, 0.0]))
+    ez = np.array([0.0, 0.0, 1.0])
+    ref = np.where((np.abs(hd @ ez) > 0.95)[:, None], np.array([1.0, 0.0, 0.0]), ez)
+    nn = ref - np.einsum("nd,nd->n", ref, hd)[:, None] * hd
+    return nn / np.linalg.norm(nn, axis=1, keepdims=True)
+
+
+def angle(Q):
+    if Q.shape[-1] == 2:
+        return np.arctan2(Q[:, 1, 0], Q[:, 0, 0])
+    return np.arccos(np.clip((np.trace(Q, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+
+
+def roundabout_risk(p, obs):
+    rs2 = (obs.radius[:, None] + obs.other_radius) ** 2
+    h, gh, _ = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
+    hdot = np.einsum("nkd,nkd->nk", gh, obs.u_last[:, None, :] - others_u(obs))
+    term = np.where(obs.mask, -(hdot + p.alpha * h) / rs2, -np.inf)
+    return term.max(axis=1, initial=-np.inf), h / rs2, h, gh
+
+
+def roundabout_build(p: Params, method: str, obs):
+    n, d = obs.x.shape
+    risk, h_scaled, h, gh = roundabout_risk(p, obs)
+    sensed = obs.mask.any(axis=1)
+    gate = 1.0 - np.exp(-np.sum((obs.x - obs.goal) ** 2, axis=1) / (p.goal_gate * obs.radius) ** 2)
+    w = np.where(obs.mask, np.exp(-np.maximum(h_scaled, 0.0)), 0.0)
+    if method == "adaptive":
+        zeta = np.where(sensed, expit(p.steepness * (risk - p.c)), 0.0) * w.max(axis=1, initial=0.0) ** (
+            1.0 / p.activation_range) * gate
+    elif method == "deadlock-resolution":
+        zeta = w.max(axis=1, initial=0.0) * gate
+    else:
+        zeta = np.zeros(n)
+    wsum = w.sum(axis=1)
+    centroid = np.where((wsum > 0)[:, None],
+                        np.einsum("nk,nkd->nd", w, obs.other_x) / np.where(wsum > 0, wsum, 1.0)[:, None], obs.x)
+    theta = np.clip(angle(obs.Q), 0.0, p.escape_angle)
+    speed = np.linalg.norm(obs.u_last, axis=1)
+    stall = np.exp(-((speed / (p.stall_speed * p.gamma * obs.radius)) ** 2)) * gate
+    cap = p.theta_max + stall * (p.escape_angle - p.theta_max)
+    if d == 2:
+        Q, axis = rot2(theta), None
+    else:
+        axis = _axis(obs.x, obs.goal)
+        K = hat(axis, 3)
+        Q = np.eye(3) + np.sin(theta)[:, None, None] * K + (1.0 - np.cos(theta))[:, None, None] * (K @ K)
+    c = rotated_clf(obs.x, obs.goal, Q, centroid)
+    s = 1.0 / obs.radius
+    c = CLF(c.V * s, c.grad_V * s[:, None], c.Vq * s, c.grad_Vq * s[:, None], c.dVq_domega * s[:, None],
+            c.hess_Vq, c.dgrad_domega)
+    if axis is not None:
+        dv = np.zeros_like(c.dVq_domega)
+        dv[:, 0] = np.einsum("nk,nk->n", c.dVq_domega, axis)
+        c = c._replace(dVq_domega=dv)
+    if method == "clf-cbf":
+        c = c._replace(dVq_domega=np.zeros_like(c.dVq_domega))
+    k = c.dVq_domega.shape[1]
+    nv = d + k + 1
+    A = np.zeros((n, 4 + 2 * d, nv))
+    A[:, 0, d], A[:, 1, d], A[:, 2, d], A[:, 3, d] = 1.0, -1.0, 1.0, -1.0
+    A[:, 4:4 + d, :d] = np.eye(d)
+    A[:, 4 + d:, :d] = -np.eye(d)
+    u_cap = p.speed_factor * p.gamma * np.maximum(np.linalg.norm(obs.x - obs.goal, axis=1), obs.radius)
+    b = np.concatenate([np.stack([np.full(n, p.omega_max), np.full(n, p.omega_max),
+                                  np.maximum(p.kappa_theta * (cap - theta), -p.omega_max), p.kappa_theta * theta],
+                                 axis=1), np.repeat(u_cap[:, None], 2 * d, axis=1)], axis=1)
+    omega_nom = np.zeros((n, k))
+    omega_nom[:, 0] = p.k_theta * (zeta * cap - theta)
+    qp = assemble(p, c, h, gh, None, zeta, weights(p, obs, risk), obs.mask, None, n_extra=4 + 2 * d,
+                  omega_nom=omega_nom, q_scale=obs.radius**2, extra=(A, b))
+    qp.zeta, qp.risk, qp.degenerate = zeta, risk, np.zeros(n, dtype=bool)
+    qp.axis = np.zeros((n, 3)) if axis is None else axis
+    return qp
+
+
+def build(p: Params, method: str, obs) -> QPBatch:
+    """The oracle's QPs of every agent of ``obs``."""
+    return (paper_build if p.formulation == "paper" else roundabout_build)(p, method, obs)
+
+
+def risk(p: Params, obs) -> np.ndarray:
+    return (paper_risk(p, obs)[0] if p.formulation == "paper" else roundabout_risk(p, obs)[0])
+
+
+def commands(p: Params, method: str, obs):
+    """The oracle's commands (u, ω, ζ, R, fallback): its rows solved by daqp, then the Remark 3 fallback."""
+    from deadlock_cbf.solvers import solve_batch
+
+    qp = build(p, method, obs)
+    sol = solve_batch(qp, "daqp")
+    n, d = obs.x.shape
+    k = qp.layout.n_rot
+    fb = (sol.status != 0) | qp.degenerate
+    u = np.where(fb[:, None], 0.0, sol.z[:, :d])
+    om = np.zeros((n, k)) if method == "clf-cbf" else np.where(fb[:, None], 0.0, sol.z[:, d:d + k])
+    if method != "clf-cbf":
+        om[fb, (k - 1 if d == 2 else 2)] = p.omega_c
+    if p.formulation == "roundabout" and d == 3:
+        rate = np.where(fb, p.omega_c if method != "clf-cbf" else 0.0, om[:, 0])
+        om = rate[:, None] * qp.axis
+    return u, om, qp.zeta, qp.risk, fb

@@ -1,0 +1,99 @@
+"""The compiled kernels build the QPs and commands of the readable NumPy oracle (tests/oracle.py), with random,
+all-distinct parameter values, in 2D and 3D, with obstacles, input bounds and risk-weighted responsibility."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import oracle
+from conftest import random_params, random_world
+from deadlock_cbf import METHODS, Controller, Observation, ObservationBatch
+from deadlock_cbf.sensing import observe
+
+
+def _setup(seed: int, n: int, d: int, formulation: str, variant: int, method: str):
+    rng = np.random.default_rng(seed)
+    x, g, r, Q, u = random_world(rng, n, d)
+    r = r * rng.uniform(0.8, 1.2, n)  # unequal radii
+    obstacles = (np.array([[0.0] * (d - 1) + [9.0]]), np.array([1.5])) if variant % 2 else (None, None)
+    fixed: dict = {}
+    if variant % 3 == 0:
+        fixed["u_max"] = float(rng.uniform(2.0, 5.0))
+    if variant % 4 == 1:
+        fixed["responsibility"] = "risk"
+    if formulation == "paper" and variant % 5 == 2:
+        fixed["rotation_center"] = list(rng.uniform(-2, 2, d))
+    p = random_params(rng, formulation, **fixed)
+    ctl = Controller(method, p)
+    obs = observe(x, g, r, Q, u, *obstacles)
+    if p.responsibility == "risk":
+        obs = observe(x, g, r, Q, u, *obstacles, risk=ctl.risk(obs))
+    return ctl, obs
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("formulation", ["paper", "roundabout"])
+@given(seed=st.integers(0, 10**6), n=st.integers(1, 7), d=st.sampled_from([2, 3]), variant=st.integers(0, 59))
+def test_kernel_rows_equal_oracle_rows(method, formulation, seed, n, d, variant):
+    ctl, obs = _setup(seed, n, d, formulation, variant, method)
+    qk, qo = ctl.build(obs), oracle.build(ctl.params, method, obs)
+    np.testing.assert_array_equal(qk.present, qo.present)
+    m = qk.present
+    np.testing.assert_allclose(qk.A[m], qo.A[m], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(qk.b[m], qo.b[m], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(qk.H_diag, qo.H_diag, rtol=1e-12)
+    np.testing.assert_allclose(qk.f, qo.f, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(qk.zeta, qo.zeta, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(qk.risk, qo.risk, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ctl.risk(obs), oracle.risk(ctl.params, obs), rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(qk.degenerate, qo.degenerate)
+
+
+@pytest.mark.parametrize("formulation", ["paper", "roundabout"])
+@given(seed=st.integers(0, 10**6), n=st.integers(1, 7), d=st.sampled_from([2, 3]), variant=st.integers(0, 59))
+def test_commands_equal_oracle_commands(formulation, seed, n, d, variant):
+    for method in METHODS:
+        ctl, obs = _setup(seed, n, d, formulation, variant, method)
+        fast = ctl.command_batch(obs)
+        u, om, zeta, risk, fb = oracle.commands(ctl.params, method, obs)
+        np.testing.assert_array_equal(fast.fallback, fb)
+        np.testing.assert_allclose(fast.u, u, atol=1e-6)
+        np.testing.assert_allclose(fast.omega, om, atol=1e-6)
+        np.testing.assert_allclose(fast.zeta, zeta, atol=1e-12)
+
+
+@pytest.mark.parametrize("formulation", ["paper", "roundabout"])
+@given(seed=st.integers(0, 10**6), n=st.integers(1, 6), d=st.sampled_from([2, 3]), variant=st.integers(0, 59))
+def test_one_robot_path_equals_batch(formulation, seed, n, d, variant):
+    """Controller.command on each robot's own Observation gives the batch's command (same kernel)."""
+    ctl, obs = _setup(seed, n, d, formulation, variant, "adaptive")
+    batch = ctl.command_batch(obs)
+    for i in range(n):
+        kn = int((obs.mask[i] & ~obs.other_static[i]).sum())
+        ko = int((obs.mask[i] & obs.other_static[i]).sum())
+        sl, so = slice(0, kn), slice(obs.mask.shape[1] - ko if ko else 0, None)
+        o = Observation(x=obs.x[i], goal=obs.goal[i], radius=obs.radius[i], Q=obs.Q[i], u_last=obs.u_last[i],
+                        neighbor_x=obs.other_x[i, sl], neighbor_radius=obs.other_radius[i, sl],
+                        neighbor_u=obs.other_u[i, sl],
+                        neighbor_risk=obs.other_risk[i, sl] if ctl.params.responsibility == "risk" else None,
+                        obstacle_x=obs.other_x[i, so] if ko else None,
+                        obstacle_radius=obs.other_radius[i, so] if ko else None)
+        cmd = ctl.command(o)
+        np.testing.assert_allclose(cmd.u, batch.u[i], atol=1e-12)
+        np.testing.assert_allclose(cmd.omega, batch.omega[i], atol=1e-12)
+        assert cmd.zeta == pytest.approx(batch.zeta[i], abs=1e-14)
+
+
+def test_stacked_observations_equal_world_observation():
+    """ObservationBatch.from_observations (robots' own observations stacked) gives the simulator's commands."""
+    rng = np.random.default_rng(4)
+    x, g, r, Q, u = random_world(rng, 5, 2)
+    ctl = Controller("adaptive", random_params(rng, "roundabout"))
+    world = ctl.command_batch(observe(x, g, r, Q, u))
+    obs = [Observation(x=x[i], goal=g[i], radius=r[i], Q=Q[i], u_last=u[i], neighbor_x=np.delete(x, i, 0),
+                       neighbor_radius=np.delete(r, i), neighbor_u=np.delete(u, i, 0)) for i in range(5)]
+    stacked = ctl.command_batch(ObservationBatch.from_observations(obs))
+    np.testing.assert_allclose(stacked.u, world.u, atol=1e-12)
