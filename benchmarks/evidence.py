@@ -44,7 +44,7 @@ CASES = [(f"circle N={n}", "circle-swap", n, 1.0, None, 1500) for n in range(2, 
     ("sphere-swap N=12 (3D)", "sphere-swap", 12, 1.0, None, 1500),
     ("circle N=8, metres (r = 0.2)", "circle-swap", 8, 0.1, None, 1500),
 ]
-FORMULATIONS = {"default": "default", "paper": "paper"}
+FORMULATIONS = {"roundabout": "roundabout", "paper": "paper"}
 
 
 def trials(label: str, formulation: str, quick: bool) -> list[int | None]:
@@ -105,7 +105,7 @@ def efficiency(rows: list[dict]) -> list[dict]:
     idx = {(r["label"], r["formulation"], r["method"], r["seed"]): r for r in rows}
     out = []
     for (label, form, method, seed), r in idx.items():
-        if form != "default" or method != "clf-cbf" or not r["reached"]:
+        if form != "roundabout" or method != "clf-cbf" or not r["reached"]:
             continue
         entry = {"case": label, "seed": seed, "clf_cbf_s": r["time"]}
         for m in ("adaptive", "deadlock-resolution"):
@@ -149,7 +149,7 @@ def main() -> None:
         rows = list(pool.map(run_one, jobs, chunksize=1))
     wall = time.perf_counter() - t0
     order = {c[0]: i for i, c in enumerate(CASES)}
-    rows.sort(key=lambda r: (order[r["label"]], r["formulation"] != "default", METHODS.index(r["method"])))
+    rows.sort(key=lambda r: (order[r["label"]], r["formulation"] != "roundabout", METHODS.index(r["method"])))
     table, eff = aggregate(rows), efficiency(rows)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -81,7 +81,7 @@ def mechanism_2() -> None:
 
 def mechanism_3() -> None:
     paper = _run("adaptive", "paper", 300)
-    default = _run("adaptive", "default", 300)
+    default = _run("adaptive", "roundabout", 300)
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.plot(paper.zeta[:, 0], lw=0.8, label="paper ζ_0 (Eq. 17-18)")
     ax.plot(default.zeta[:, 0], lw=1.5, label="default ζ_0 (filtered, scale-free, gated)")
@@ -95,7 +95,7 @@ def mechanism_3() -> None:
 def the_fix() -> None:
     fig, axes = plt.subplots(1, 3, figsize=(15, 5))
     for ax, m in zip(axes, ("clf-cbf", "deadlock-resolution", "adaptive")):
-        plot_trajectories(_run(m, "default", 500), ax=ax, title=f"default formulation, {m}")
+        plot_trajectories(_run(m, "roundabout", 500), ax=ax, title=f"default formulation, {m}")
     _save(fig, "default_paper_swap.png")
 
 

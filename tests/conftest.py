@@ -65,6 +65,6 @@ def random_params(rng: np.random.Generator, formulation: str, **fixed):
                   activation_range=rng.uniform(2, 4), speed_factor=rng.uniform(0.8, 1.5),
                   escape_angle=rng.uniform(2.0, 3.0), stall_speed=rng.uniform(0.05, 0.2),
                   risk_tau=rng.uniform(0.2, 0.9))
-        base = preset("default")
+        base = preset("roundabout")
     ch.update(fixed)
     return Params.from_mapping(ch, base=base)

@@ -105,7 +105,7 @@ def test_reproduce_quick(tmp_path):
     out = tmp_path / "rep"
     assert main(["reproduce", "--quick", "--jobs", "1", "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
-    assert set(s["presets"]) == {"paper", "default"}
+    assert set(s["presets"]) == {"paper", "roundabout"}
     for p in s["presets"].values():
         assert set(p["claims"]) == {"clf_cbf_stalls_near_t70", "both_resolutions_reach_goals",
                                     "adaptive_converges_earlier", "adaptive_lower_distance_up_to_12"}

@@ -25,3 +25,25 @@ def test_readme_python_example_runs():
     assert blocks
     for code in blocks:
         exec(compile(code, "README.md", "exec"), {})
+
+
+def test_readme_parameter_table_is_generated():
+    from deadlock_cbf.cli import parameter_table
+
+    text = README.read_text()
+    table = text.split("<!-- parameter-table:start -->\n")[1].split("\n<!-- parameter-table:end -->")[0]
+    assert table == parameter_table(), "README table out of date: deadlock-cbf params --markdown"
+
+
+def test_parameters_of_another_formulation_are_refused():
+    from deadlock_cbf import InvalidParameterError, Params, preset
+
+    with pytest.raises(InvalidParameterError, match="theta_max"):
+        Params(formulation="paper", theta_max=1.0)
+    with pytest.raises(InvalidParameterError, match="phi"):
+        Params(phi=5.0)
+    with pytest.raises(InvalidParameterError, match="rotation_center"):
+        preset("roundabout").replace(rotation_center=[1.0, 2.0])
+    with pytest.raises(InvalidParameterError, match="theta0"):
+        preset("paper").replace(formulation="roundabout")  # carries the paper's θ₀ = π/2
+    assert preset("paper").replace(formulation="roundabout", theta0=0.0, phi=0.0).formulation == "roundabout"

@@ -19,7 +19,7 @@ RESOLVING = ("deadlock-resolution", "adaptive")
 
 
 def _run(sc, method, steps=1500, **kw):
-    traj = simulate(sc, Controller(method, preset("default").replace(**kw)), steps=steps, stop_when_settled=True)
+    traj = simulate(sc, Controller(method, preset("roundabout").replace(**kw)), steps=steps, stop_when_settled=True)
     return traj, compute_metrics(traj)
 
 
@@ -69,7 +69,7 @@ def test_scale_free_metres_match_authors_units():
 
 def test_rotation_state_stays_bounded():
     traj = simulate(builtin("circle-swap", 8).perturbed(2), Controller("adaptive"), steps=400)
-    p = preset("default")
+    p = preset("roundabout")
     assert traj.theta is not None
     assert traj.theta.min() >= -1e-9 and traj.theta.max() <= p.escape_angle + 1e-9
 
@@ -109,12 +109,12 @@ def test_random_scenarios_safe_and_resolved(seed, n, n_obs):
     except ScenarioError:
         return
     for method in METHODS:
-        for pname in ("default", "paper"):
-            steps = 1500 if pname == "default" and method in RESOLVING else 300
+        for pname in ("roundabout", "paper"):
+            steps = 1500 if pname == "roundabout" and method in RESOLVING else 300
             traj = simulate(sc, Controller(method, preset(pname)), steps=steps, stop_when_settled=True)
             m = compute_metrics(traj)
             assert m["collisions"] == 0, (method, pname, m["min_separation"])
-            if pname == "default" and method in RESOLVING:
+            if pname == "roundabout" and method in RESOLVING:
                 assert m["all_reached"], (method, m["final_distance"])
 
 

@@ -31,7 +31,7 @@ def test_paper_preset_swap_regression(method):
 
 @pytest.mark.parametrize("name", list(BUILTINS))
 @pytest.mark.parametrize("method", METHODS)
-@pytest.mark.parametrize("preset_name", ["paper", "default"])
+@pytest.mark.parametrize("preset_name", ["paper", "roundabout"])
 def test_no_collisions_on_builtins(name, method, preset_name):
     sc = builtin(name)
     traj = simulate(sc, Controller(method, preset(preset_name)), steps=min(sc.steps, 300))

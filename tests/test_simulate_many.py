@@ -14,10 +14,10 @@ from deadlock_cbf.simulator import simulate, simulate_many
 
 CASES = [
     ("circle-swap", 4, "paper", {}),
-    ("circle-swap", 5, "default", {"sensing_radius": 6.0}),
-    ("obstacle-swap", None, "default", {}),  # unicycles around a static obstacle
+    ("circle-swap", 5, "roundabout", {"sensing_radius": 6.0}),
+    ("obstacle-swap", None, "roundabout", {}),  # unicycles around a static obstacle
     ("single-obstacle", None, "paper", {"responsibility": "risk"}),
-    ("sphere-swap", None, "default", {}),  # 3D
+    ("sphere-swap", None, "roundabout", {}),  # 3D
 ]
 
 

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from deadlock_cbf.sensing import neighbour_indices
+from deadlock_cbf.sensing import neighbor_indices
 from deadlock_cbf.spatial import within_reach
 
 
@@ -39,11 +39,11 @@ def test_clustered_far_apart_and_duplicates():
     rng = np.random.default_rng(3)
     x = np.concatenate([rng.normal(0, 5, (300, 2)), rng.normal(1e6, 5, (300, 2)), np.zeros((3, 2))])
     rad = np.full(len(x), 1.0)
-    np.testing.assert_array_equal(neighbour_indices(x, rad, 4.0), _brute(x, x, rad, 4.0, True))
+    np.testing.assert_array_equal(neighbor_indices(x, rad, 4.0), _brute(x, x, rad, 4.0, True))
 
 
 def test_query_points_outside_the_obstacle_grid():
     x = np.array([[-1e9, 0.0], [0.0, 0.0], [1e12, 1e12]])
     obs = np.array([[1.0, 0.0], [50.0, 0.0]])
     rad = np.array([0.5, 0.5])
-    np.testing.assert_array_equal(neighbour_indices(x, np.ones(3), 2.0, obs, rad), _brute(x, obs, rad, 2.0, False))
+    np.testing.assert_array_equal(neighbor_indices(x, np.ones(3), 2.0, obs, rad), _brute(x, obs, rad, 2.0, False))

@@ -5,6 +5,7 @@ Multi-agent Systems via CBF-inspired Risk Measurement" (ICRA 2025).
 """
 
 from . import _numba_cache  # noqa: F401 - first: the cache locators must exist before any compiled function
+from .builtins import BUILTINS, builtin
 from .controller import METHODS, Command, CommandBatch, Controller
 from .errors import (
     DeadlockCBFError,
@@ -13,12 +14,17 @@ from .errors import (
     ScenarioError,
     SolverNotFoundError,
 )
+from .metrics import compute_metrics
 from .observation import Observation, ObservationBatch
-from .params import PARAM_DOCS, PRESETS, Params, preset
+from .params import DEFAULT_PRESET, PARAM_DOCS, PRESETS, Params, preset
+from .scenarios import Scenario, load_scenario
+from .simulator import Trajectory, simulate, simulate_many
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "BUILTINS",
+    "DEFAULT_PRESET",
     "METHODS",
     "PARAM_DOCS",
     "PRESETS",
@@ -31,8 +37,15 @@ __all__ = [
     "Observation",
     "ObservationBatch",
     "Params",
+    "Scenario",
     "ScenarioError",
     "SolverNotFoundError",
+    "Trajectory",
+    "builtin",
+    "compute_metrics",
+    "load_scenario",
     "preset",
+    "simulate",
+    "simulate_many",
     "__version__",
 ]

@@ -6,6 +6,11 @@ every equation.  Editing an equation would then leave the cached drivers running
 stamp every function of this package with the sources of all its modules, plus the modules of formulations
 registered from outside it (:func:`deadlock_cbf.kernel.register` adds them), so that any edit recompiles
 everything that may depend on it.  Imported by ``deadlock_cbf/__init__.py`` before any compiled function exists.
+
+Specializations of the package's functions for a gains record defined outside the package (a formulation a user
+registers) are not written to the cache: numba's index of a function pickles every cached signature, and a
+process that cannot import the user's module could then not load the package's cache at all.  They compile once
+per process instead.
 """
 
 from __future__ import annotations
@@ -14,14 +19,26 @@ import hashlib
 import os
 from pathlib import Path
 
-from numba.core import caching
+from typing import Any
 
-__all__ = ["EXTRA_SOURCES", "package_stamp"]
+from numba.core import caching, types
+
+__all__ = ["EXTRA_SOURCES", "add_source", "package_stamp"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
 #: source files outside the package whose compiled code the package's drivers may carry (registered kernels)
 EXTRA_SOURCES: set[str] = set()
+
+
+def add_source(fn: object) -> None:
+    """Stamp the package's compiled functions with the source file of ``fn`` too (a compiled function from
+    outside the package that the package's drivers will carry)."""
+    import inspect
+
+    path = inspect.getsourcefile(getattr(fn, "py_func", fn))  # type: ignore[arg-type]
+    if path:
+        EXTRA_SOURCES.add(str(Path(path).resolve()))
 
 
 def package_stamp() -> bytes:
@@ -39,7 +56,7 @@ def package_stamp() -> bytes:
 
 
 def _package_locator(base: type) -> type:
-    class Locator(base):  # type: ignore[misc, valid-type]
+    class Locator(base):
         def get_source_stamp(self) -> bytes:
             return package_stamp()
 
@@ -56,4 +73,25 @@ def _package_locator(base: type) -> type:
 _OURS = [_package_locator(b) for b in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
                                        caching.UserWideCacheLocator)]
 if not any(k.__name__.startswith("DeadlockCBF") for k in caching.CacheImpl._locator_classes):
-    caching.CacheImpl._locator_classes[0:0] = _OURS
+    caching.CacheImpl._locator_classes[0:0] = _OURS  # type: ignore[assignment]
+
+
+def _foreign(t: Any) -> bool:
+    """A record type of a class defined outside this package (possibly nested in tuples)."""
+    if isinstance(t, (types.NamedTuple, types.NamedUniTuple)):
+        if not t.instance_class.__module__.startswith("deadlock_cbf"):
+            return True
+    return isinstance(t, types.BaseTuple) and any(_foreign(e) for e in t.types)
+
+
+_save = caching.Cache._save_overload
+
+
+def _save_unless_foreign(self: Any, sig: Any, data: Any) -> None:
+    if type(self._impl.locator).__name__.startswith("DeadlockCBF") and any(_foreign(t) for t in sig):
+        return
+    _save(self, sig, data)
+
+
+if getattr(_save, "__name__", "") != "_save_unless_foreign":
+    caching.Cache._save_overload = _save_unless_foreign  # type: ignore[method-assign]

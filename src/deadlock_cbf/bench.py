@@ -242,7 +242,7 @@ def _grid_scenario(n: int, spacing: float = 5.0) -> Scenario:
                     radii=np.full(n, 2.0))
 
 
-def full_step(ns: tuple[int, ...] = (10, 100, 1000, 3000, 10000), preset_name: str = "default") -> dict[str, Any]:
+def full_step(ns: tuple[int, ...] = (10, 100, 1000, 3000, 10000), preset_name: str = "roundabout") -> dict[str, Any]:
     """Median ms of a full adaptive step (neighbours + rows + solve + integrate) per N; grid, r_s = 8."""
     out: dict[str, Any] = {}
     for n in ns:
@@ -252,7 +252,7 @@ def full_step(ns: tuple[int, ...] = (10, 100, 1000, 3000, 10000), preset_name: s
         st, _ = step(sc, st, ctl)
         k = observe(st.x, sc.goals, sc.radii, st.Q, st.u_last, sensing_radius=8.0).mask.shape[1]
         out[str(n)] = {"ms": _median_time(lambda: step(sc, st, ctl), repeat=7 if n <= 3000 else 3) * 1e3,
-                       "max_neighbours": int(k)}
+                       "max_neighbors": int(k)}
     ns_fit = [n for n in ns if n >= 1000]
     if len(ns_fit) >= 2:
         t = [out[str(n)]["ms"] for n in ns_fit]
@@ -268,7 +268,7 @@ def step_vs_loops(n: int = 1000, subset: int = 50) -> dict[str, Any]:
     (timed on ``subset`` agents and scaled to N), the project in its batched kernel.
     """
     sc = _grid_scenario(n)
-    ctl = Controller("adaptive", preset("default").replace(sensing_radius=8.0))
+    ctl = Controller("adaptive", preset("roundabout").replace(sensing_radius=8.0))
     st = initial_state(sc, ctl)
     st, _ = step(sc, st, ctl)
     ours = _median_time(lambda: step(sc, st, ctl)) * 1e3
@@ -353,7 +353,7 @@ def format_report(res: dict[str, Any]) -> str:
               "|---|---|---|"]
     for n, v in fs.items():
         if n.isdigit():
-            lines.append(f"| {n} | {v['max_neighbours']} | {v['ms']:.2f} |")
+            lines.append(f"| {n} | {v['max_neighbors']} | {v['ms']:.2f} |")
     if "exponent_1000_10000" in fs:
         lines.append(f"\nFitted exponent of the step time from N = 1 000 to 10 000: {fs['exponent_1000_10000']:.2f}")
     return "\n".join(lines)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -16,7 +17,7 @@ from . import __version__
 from .builtins import BUILTINS
 from .controller import METHODS
 from .errors import DeadlockCBFError
-from .params import PARAM_DOCS, PRESETS
+from .params import DEFAULT_PRESET, PARAM_DOCS, PRESETS
 
 __all__ = ["main", "build_parser"]
 
@@ -29,13 +30,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="list the built-in scenarios")
 
     pp = sub.add_parser("params", help="print the parameters of a preset with symbols and units")
-    pp.add_argument("--preset", choices=sorted(PRESETS), default="default")
+    pp.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
+    pp.add_argument("--markdown", action="store_true", help="print the README's table of every parameter")
 
     rp = sub.add_parser("run", help="simulate one scenario with one method")
     rp.add_argument("scenario", help="built-in name (see 'list') or path to a YAML scenario")
     rp.add_argument("--method", choices=METHODS, required=True)
     rp.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                    help="parameter preset (default: the scenario's preset:, else 'default')")
+                    help=f"parameter preset (default: the scenario's preset:, else {DEFAULT_PRESET!r})")
     rp.add_argument("--agents", type=int, default=None, help="number of agents (built-ins that take N)")
     rp.add_argument("--steps", type=int, default=None, help="number of steps (default: the scenario's)")
     rp.add_argument("--seed", type=int, default=None,
@@ -77,10 +79,49 @@ def _list() -> None:
         print(f"{name:<{width}}  {b.description} ({n})")
 
 
-def _params(name: str) -> None:
+def _section(name: str) -> str:
+    """Which formulation reads the parameter: "common", or the formulation's name."""
+    from .formulations import COMMON_PARAMETERS, FORMULATIONS
+
+    if name in COMMON_PARAMETERS:
+        return "common"
+    return next(f for f, spec in FORMULATIONS.items() if name in spec.parameters)
+
+
+def _fmt(value: object) -> str:
+    if isinstance(value, float):
+        r = value / math.pi
+        if abs(r) >= 0.05 and abs(r * 20 - round(r * 20)) < 1e-9:
+            return {0.5: "π/2", 1.0: "π"}.get(round(r, 6), f"{r:g}π")
+        return f"{value:g}"
+    return str(value)
+
+
+def parameter_table() -> str:
+    """The README's parameter table (Markdown), generated from :data:`PARAM_DOCS` and the presets."""
+    order = ["common", *[f for f in PRESETS]]
+    names = sorted(PARAM_DOCS, key=lambda n: order.index(_section(n)))
+    lines = ["| name | symbol | unit | read by | " + " | ".join(f"`{p}`" for p in PRESETS) + " | meaning |",
+             "|---" * (5 + len(PRESETS)) + "|"]
+    for n in names:
+        sym, unit, doc = PARAM_DOCS[n]
+        sec = _section(n)
+        vals = [_fmt(getattr(p, n)) if sec in ("common", p.formulation) else "–" for p in PRESETS.values()]
+        cells = [n, sym, unit, sec, *vals, doc]
+        lines.append("| " + " | ".join(c.replace("|", "or") if i == 2 else c.replace("|", "\\|")
+                                       for i, c in enumerate(cells)) + " |")
+    return "\n".join(lines)
+
+
+def _params(name: str, markdown: bool) -> None:
+    if markdown:
+        print(parameter_table())
+        return
     p = PRESETS[name]
     for key, (sym, unit, doc) in PARAM_DOCS.items():
-        print(f"{key:<16} {sym:<6} = {getattr(p, key)!r:<22} [{unit}]  {doc}")
+        sec = _section(key)
+        if sec in ("common", p.formulation):
+            print(f"{key:<16} {sym:<6} = {getattr(p, key)!r:<22} [{unit}]  ({sec}) {doc}")
 
 
 def _run(args: argparse.Namespace) -> None:
@@ -120,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "list":
             _list()
         elif args.command == "params":
-            _params(args.preset)
+            _params(args.preset, args.markdown)
         elif args.command == "run":
             _run(args)
         elif args.command == "reproduce":

@@ -64,15 +64,11 @@ _KERNELS: dict[type, tuple[Any, Any]] = {}
 
 def register(gains: type, rows: Any, risk: Any) -> None:
     """Make ``rows(g, obs, i, qp)`` and ``risk(g, obs, i) -> float`` the kernels of records of class ``gains``."""
-    import inspect
-
-    from ._numba_cache import EXTRA_SOURCES
+    from ._numba_cache import add_source
 
     _KERNELS[gains] = (rows, risk)
     for fn in (rows, risk):  # the drivers carry this code: its module's edits must invalidate their cache
-        path = inspect.getsourcefile(getattr(fn, "py_func", fn))
-        if path:
-            EXTRA_SOURCES.add(str(path))
+        add_source(fn)
 
 
 def registered(gains: type) -> bool:

@@ -26,7 +26,7 @@ from typing import Any
 
 from .errors import InvalidParameterError
 
-__all__ = ["Params", "preset", "PRESETS", "PARAM_DOCS"]
+__all__ = ["Params", "preset", "PRESETS", "DEFAULT_PRESET", "PARAM_DOCS"]
 
 # name -> (symbol, unit, meaning).  The single source of the parameter documentation (README, CLI help).
 PARAM_DOCS: dict[str, tuple[str, str, str]] = {
@@ -38,8 +38,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "epsilon": ("ε", "length⁴", "collinearity threshold in h_D = ψ(h)(D − ε) (Eq. 15)"),
     "psi_width": ("σ", "length²", "width of ψ(h) = exp(−(h/σ)²) (Eq. 15)"),
     "psi_min": ("ψ_min", "-", "an auxiliary row is dropped where ψ(h) ≤ ψ_min"),
-    "phi": ("φ", "length²/s", "paper: risk offset keeping R_i positive (Eq. 17); unused by the roundabout"),
-    "c": ("c", "length²/s | 1/s", "risk at which ζ = ½ (Eq. 18); roundabout: in units of the scale-free risk [1/s]"),
+    "phi": ("φ", "length²/s", "risk offset keeping R_i positive (Eq. 17)"),
+    "c": ("c", "length²/s | 1/s", "risk at which ζ = ½ (Eq. 18); the roundabout's risk is scale-free [1/s]"),
     "steepness": ("t", "s/length² | s", "steepness of the sigmoid ζ(R) (Eq. 18)"),
     "zeta_min": ("ζ_min", "-", "auxiliary rows are dropped when ζ_i < ζ_min (pitfall 2)"),
     "omega_c": ("ω_c", "rad/s", "rotation rate commanded by the fallback (Remark 3)"),
@@ -49,16 +49,16 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "sensing_radius": ("r_s", "length", "agents/obstacles whose nearest point is farther are not sensed; None = all"),
     "u_max": ("u_max", "length/s", "input bound ‖u‖∞ ≤ u_max as QP rows; None = unbounded"),
     "formulation": ("-", "-", '"paper" (Eq. 7/20 exactly) or "roundabout" (the deadlock-free default)'),
-    "theta_max": ("θ_max", "rad", "roundabout: bound of the rotation angle, 0 ≤ θ ≤ θ_max"),
-    "omega_max": ("ω_max", "rad/s", "roundabout: bound of the rotation rate |ω|"),
-    "k_theta": ("k_θ", "1/s", "roundabout: restoring gain, ω_nom = k_θ(ζ θ_max − θ)"),
-    "kappa_theta": ("κ_θ", "1/s", "roundabout: rate of the CBF keeping θ in [0, θ_max] (κ_θ dt ≤ 1)"),
-    "risk_tau": ("τ", "s", "roundabout: time constant of the broadcast-velocity low-pass in the risk"),
-    "goal_gate": ("κ_g", "-", "roundabout: ζ is gated by 1 − exp(−‖x − g‖²/(κ_g r)²)"),
-    "activation_range": ("λ", "-", "roundabout adaptive: ζ weighted by max_j exp(−max(h_ij/(r_i+r_j)², 0)/λ)"),
-    "speed_factor": ("κ_u", "-", "roundabout: speed bound ‖u‖∞ ≤ κ_u γ max(‖x − g‖, r) as QP rows"),
-    "escape_angle": ("θ_esc", "rad", "roundabout: a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
-    "stall_speed": ("ν", "-", "roundabout: stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
+    "theta_max": ("θ_max", "rad", "bound of the rotation angle, 0 ≤ θ ≤ θ_max"),
+    "omega_max": ("ω_max", "rad/s", "bound of the rotation rate |ω|"),
+    "k_theta": ("k_θ", "1/s", "restoring gain, ω_nom = k_θ(ζ θ_max − θ)"),
+    "kappa_theta": ("κ_θ", "1/s", "rate of the CBF keeping θ in [0, θ_max] (κ_θ dt ≤ 1)"),
+    "risk_tau": ("τ", "s", "time constant of the broadcast-velocity low-pass in the risk"),
+    "goal_gate": ("κ_g", "-", "ζ is gated by 1 − exp(−‖x − g‖²/(κ_g r)²)"),
+    "activation_range": ("λ", "-", "adaptive: ζ weighted by max_j exp(−max(h_ij/(r_i+r_j)², 0)/λ)"),
+    "speed_factor": ("κ_u", "-", "speed bound ‖u‖∞ ≤ κ_u γ max(‖x − g‖, r) as QP rows"),
+    "escape_angle": ("θ_esc", "rad", "a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
+    "stall_speed": ("ν", "-", "stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
 }
 
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
@@ -219,11 +219,13 @@ _PAPER = Params(
     rotation_center=None, responsibility="equal", sensing_radius=None, u_max=None, formulation="paper",
 )
 
-PRESETS: dict[str, Params] = {"paper": _PAPER, "default": Params()}
+#: presets by the formulation they select; the library's default is :data:`DEFAULT_PRESET`
+PRESETS: dict[str, Params] = {"paper": _PAPER, "roundabout": Params()}
+DEFAULT_PRESET = "roundabout"
 
 
 def preset(name: str) -> Params:
-    """The named parameter preset (``"paper"`` or ``"default"``)."""
+    """The named parameter preset: ``"paper"`` (the paper as written) or ``"roundabout"`` (the default)."""
     try:
         return PRESETS[name]
     except KeyError:

@@ -1,4 +1,4 @@
-"""``deadlock-cbf reproduce``: every result of the paper's Section V, for the ``paper`` and ``default`` presets.
+"""``deadlock-cbf reproduce``: every result of the paper's Section V, for the ``paper`` and ``roundabout`` presets.
 
 * Fig. 1a — mean distance to goal over time, the three methods, ``paper-swap``;  Fig. 1b — mean ζ, first 300 steps.
 * Fig. 2 — trajectories of ``clf-cbf`` and ``deadlock-resolution``;  Fig. 3 — six snapshots of ``adaptive``.
@@ -33,7 +33,7 @@ __all__ = ["reproduce", "FIG1_STEPS", "SNAPSHOT_STEPS"]
 
 FIG1_STEPS = (50, 70, 100, 200, 300, 500)
 SNAPSHOT_STEPS = (25, 50, 75, 100, 200, 500)
-PRESETS = ("paper", "default")
+PRESETS = ("paper", "roundabout")
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from .controller import Controller
 from .errors import DeadlockCBFError, InvalidParameterError
 from .metrics import compute_metrics
 from .outputs import output_dir
-from .params import Params, preset
+from .params import DEFAULT_PRESET, Params, preset
 from .scenarios import Scenario, load_scenario
 from .simulator import Trajectory, simulate
 
@@ -62,7 +62,7 @@ def parse_set(items: list[str] | None) -> dict[str, Any]:
 
 def resolve_params(scenario: Scenario, preset_name: str | None, overrides: Mapping[str, Any]) -> tuple[Params, str]:
     """Parameters for a run and the name of the preset they start from."""
-    name = preset_name or scenario.preset or "default"
+    name = preset_name or scenario.preset or DEFAULT_PRESET
     params = Params.from_mapping(scenario.params, base=preset(name))
     return Params.from_mapping(overrides, base=params), name
 

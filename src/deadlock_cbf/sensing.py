@@ -15,13 +15,13 @@ from numpy.typing import NDArray
 from .observation import ObservationBatch
 from .spatial import within_reach
 
-__all__ = ["neighbour_indices", "observe", "sensed", "gather"]
+__all__ = ["neighbor_indices", "observe", "sensed", "gather"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int_]
 
 
-def neighbour_indices(
+def neighbor_indices(
     x: Array, radius: Array, sensing_radius: float | None, centers: Array | None = None,
     center_radius: Array | None = None, groups: IntArray | None = None, center_groups: IntArray | None = None,
 ) -> IntArray:
@@ -97,12 +97,12 @@ def sensed(x: Array, radius: Array, sensing_radius: float | None, obstacle_x: Ar
            obstacle_groups: IntArray | None = None) -> tuple[IntArray, IntArray]:
     """Which agents (N, K) and which obstacles (N, M') each agent senses: indices ascending, padded with −1.
 
-    ``groups`` / ``obstacle_groups``: see :func:`neighbour_indices`."""
+    ``groups`` / ``obstacle_groups``: see :func:`neighbor_indices`."""
     n, d = x.shape
     ox = np.zeros((0, d)) if obstacle_x is None else obstacle_x
     orad = np.zeros(0) if obstacle_radius is None else obstacle_radius
-    return (neighbour_indices(x, radius, sensing_radius, groups=groups),
-            neighbour_indices(x, radius, sensing_radius, ox, orad, groups, obstacle_groups))
+    return (neighbor_indices(x, radius, sensing_radius, groups=groups),
+            neighbor_indices(x, radius, sensing_radius, ox, orad, groups, obstacle_groups))
 
 
 def gather(x: Array, goal: Array, radius: Array, Q: Array, u_last: Array, agents: IntArray, obstacles: IntArray,

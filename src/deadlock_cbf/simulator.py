@@ -221,6 +221,22 @@ class Trajectory:
     def steps(self) -> int:
         return int(self.u.shape[0])
 
+    def plot(self, ax: Any = None, kind: str = "trajectories", **kw: Any) -> Any:
+        """Plot this run into ``ax`` (a new figure if None) and return the axes; never shows a window.
+
+        ``kind``: ``"trajectories"`` (paths, discs and goals), ``"distance"`` (mean distance to goal) or
+        ``"zeta"`` (each agent's ζ); ``kw`` goes to the plotting function of :mod:`deadlock_cbf.plotting`.
+        """
+        from . import plotting
+
+        if kind == "trajectories":
+            return plotting.plot_trajectories(self, ax=ax, **kw)
+        if kind == "distance":
+            return plotting.plot_distance({self.method: self}, ax=ax, **kw)
+        if kind == "zeta":
+            return plotting.plot_zeta(self, ax=ax, **kw)
+        raise ValueError(f"kind must be 'trajectories', 'distance' or 'zeta'. Got: {kind!r}")
+
     def arrays(self) -> dict[str, NDArray[Any]]:
         """Everything as named arrays, as written to ``trajectory.npz``."""
         sc = self.scenario

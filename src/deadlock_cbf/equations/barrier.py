@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-__all__ = ["distance_barrier", "barrier_rate", "pair_barrier", "BARRIERS"]
+__all__ = ["distance_barrier", "barrier_rate", "pair_barrier", "register_barrier"]
 
 
 @njit(cache=True)
@@ -38,7 +38,15 @@ def barrier_rate(grad: np.ndarray, ui: np.ndarray, uj: np.ndarray, static: bool)
 
 
 #: gains-record class -> compiled barrier with the signature of :func:`distance_barrier`; absent: Eq. 3
-BARRIERS: dict[Any, Any] = {}
+_BARRIERS: dict[Any, Any] = {}
+
+
+def register_barrier(gains: type, barrier: Any) -> None:
+    """Make ``barrier(xi, xj, rsum, grad) -> h`` (compiled) the pair barrier of records of class ``gains``."""
+    from .._numba_cache import add_source
+
+    _BARRIERS[gains] = barrier
+    add_source(barrier)
 
 
 def pair_barrier(g, xi, xj, rsum, grad):  # noqa: ANN001, ANN201 - typed by numba through the overload below
@@ -48,5 +56,5 @@ def pair_barrier(g, xi, xj, rsum, grad):  # noqa: ANN001, ANN201 - typed by numb
 
 @overload(pair_barrier)
 def _pair_barrier(g, xi, xj, rsum, grad):  # noqa: ANN001, ANN202
-    fn = BARRIERS.get(getattr(g, "instance_class", None), distance_barrier)
+    fn = _BARRIERS.get(getattr(g, "instance_class", None), distance_barrier)
     return lambda g, xi, xj, rsum, grad: fn(xi, xj, rsum, grad)

@@ -84,7 +84,7 @@ class RoundaboutGains(NamedTuple):
 
 
 @njit(cache=True)
-def _neighbours(g, obs, i, hs, grads, centroid):
+def _neighbors(g, obs, i, hs, grads, centroid):
     """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,).
 
     Returns (R_i = max_j −(ḣ_ij + α h_ij)/(r_i + r_j)², number sensed, max_j w_j, Σ_j w_j) with the proximity
@@ -116,7 +116,7 @@ def _neighbours(g, obs, i, hs, grads, centroid):
 def risk(g, obs, i):
     """The scale-free worst-neighbour risk R_i (what agent i broadcasts)."""
     K, d = obs.other_x.shape[1], obs.x.shape[1]
-    return _neighbours(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d))[0]
+    return _neighbors(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d))[0]
 
 
 @njit(cache=True)
@@ -133,7 +133,7 @@ def rows(g, obs, i, qp):
     o += d * (k + 7)
     dvq, Qi = buf[o:o + k], buf[o + k:o + k + d * d].reshape((d, d))
     xi, gi, ri = obs.x[i], obs.goal[i], obs.radius[i]
-    R, count, wmax, wsum = _neighbours(g, obs, i, hs, grads, centroid)
+    R, count, wmax, wsum = _neighbors(g, obs, i, hs, grads, centroid)
     dist2 = goal_clf(xi, gi)
     gate = 1.0 - np.exp(-dist2 / (g.goal_gate * ri) ** 2)
     if g.method == 2:
