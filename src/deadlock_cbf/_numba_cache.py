@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import os
 from pathlib import Path
-
 from typing import Any
 
 from numba.core import caching, types
@@ -81,7 +80,7 @@ def _foreign(t: Any) -> bool:
     if isinstance(t, (types.NamedTuple, types.NamedUniTuple)):
         if not t.instance_class.__module__.startswith("deadlock_cbf"):
             return True
-    return isinstance(t, types.BaseTuple) and any(_foreign(e) for e in t.types)
+    return isinstance(t, types.BaseTuple) and any(_foreign(e) for e in getattr(t, "types", ()))
 
 
 _save = caching.Cache._save_overload
