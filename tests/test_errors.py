@@ -38,6 +38,7 @@ def _obs(**kw):
         ({"neighbor_x": [[1.0, 2.0, 3.0]]}, ["neighbor_x", "shape"]),
         ({"Q": np.ones((3, 3))}, ["Q", "shape"]),
         ({"u_last": ["a", "b"]}, ["u_last", "numeric"]),
+        ({"x": [0.0, 0.0, 0.0, 0.0], "goal": [1.0] * 4}, ["x", "2 or 3 coordinates"]),  # 4-D: refused early
     ],
 )
 def test_bad_observation(kw, words):
@@ -128,6 +129,7 @@ def test_overlap_at_start():
         ({"agents": [{"start": [0, 0], "goal": [1, 1], "radius": 1}], "obstacles": [{"center": [0, 5]}]},
          ["obstacles[0]", "radius"]),
         ({"agents": []}, ["agents"]),
+        ({"agents": [{"start": [0, 0, 0, 0], "goal": [1, 1, 1, 1], "radius": 1}]}, ["d = 2 or 3"]),
         ({"agents": [{"start": [0, 0, 0], "goal": [1, 1, 1], "radius": 1}], "dynamics": "unicycle"}, ["unicycle"]),
     ],
 )

@@ -8,7 +8,7 @@ package is missing (``pip install 'deadlock-cbf[bench]'``) are reported as skipp
    rows + solve, its per-robot interface ``Controller.command`` (alone, and with the construction and validation
    of the ``Observation``), daqp's native API, qpsolvers + OSQP (the authors' stack), qpsolvers + daqp, cvxpy with
    Parameters, cvxopt; with the largest deviation of each route's command from a tight reference (clarabel,
-   tolerances 1e-10);
+   tolerances 1e-12, only its feasible solutions);
 2. a whole ``adaptive`` step with N = 1000 (sensing radius: ≈ 10 neighbours): the project's batched step against
    a per-agent loop over each peer (the loop's solve time measured on a subset of agents and scaled to N);
 3. scaling of the full step from N = 10 to 10 000, with the exponent fitted between 1 000 and 10 000.
@@ -154,7 +154,7 @@ def _reference(H: Array, f: Array, A: Array, b: Array) -> Array:
     """The tight reference solution (NaN where the QP is infeasible: no route has a command to compare there)."""
     from .solvers import OPTIMAL, _clarabel
 
-    z, _, status = _clarabel(H, f, A, b)
+    z, _, status = _clarabel(H, f, A, b, tol=1e-12)
     return z if status == OPTIMAL else np.full(H.shape, np.nan)
 
 
@@ -326,7 +326,7 @@ def _cell(v: tuple[float, float] | None, base: float) -> str:
 def format_report(res: dict[str, Any]) -> str:
     lines = [f"JIT warm-up (first call; cached on disk afterwards): {res['warmup_s']:.2f} s", "",
              "Per-agent solve of Eq. 20 (paper formulation, with its auxiliary rows; every route given the same "
-             "unit-norm rows), median µs [max |Δu| vs clarabel at 1e-10; above 1e-6: not ranked]:"]
+             "unit-norm rows), median µs [max |Δu| vs clarabel at 1e-12; above 1e-6: not ranked]:"]
     ks = list(res["per_agent_us"])
     names = [n for n in res["per_agent_us"][ks[0]] if not n.startswith("instances")]
     base = {k: res["per_agent_us"][k][SOLVE_ONLY][0] for k in ks}

@@ -20,7 +20,8 @@ Example:
 
 from __future__ import annotations
 
-from typing import Any
+from functools import lru_cache
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,6 +57,7 @@ class Controller:
 
     def __init__(self, method: str = "adaptive", params: Params | None = None, *, solver: str = "numba") -> None:
         self._gains: dict[int, Any] = {}
+        self._entry: dict[int, Any] = {}  #: the one-robot kernel's compiled entry per dimension
         self.method = method
         self.params = params if params is not None else Params()
         self.solver = solver
@@ -69,7 +71,7 @@ class Controller:
         if value not in METHODS:
             raise InvalidParameterError(f"unknown method {value!r}; choose one of {', '.join(METHODS)}")
         self._method = value
-        self._gains = {}
+        self._gains, self._entry = {}, {}
 
     @property
     def params(self) -> Params:
@@ -82,7 +84,7 @@ class Controller:
                 f"params must be a deadlock_cbf.Params (e.g. Params.from_mapping({{...}})). "
                 f"Got: {type(value).__name__}")
         self._params = value
-        self._gains = {}
+        self._gains, self._entry = {}, {}
 
     @property
     def solver(self) -> str:
@@ -113,8 +115,7 @@ class Controller:
 
     def layout(self, n_others: int, d: int) -> RowLayout:
         """The row layout of an agent's QP with ``n_others`` sensed others."""
-        return RowLayout(n_others=n_others, dim=d, n_rot=1 if d == 2 else 3, bounded=self._params.u_max is not None,
-                         n_extra=self.formulation.n_extra(d))
+        return _layout(n_others, d, self._params.u_max is not None, self.formulation.n_extra(d))
 
     # ------------------------------------------------------------------ risk and commands
     def risk(self, obs: ObservationBatch) -> Array:
@@ -126,15 +127,18 @@ class Controller:
         if not isinstance(obs, Observation):
             raise InvalidInputError(f"command() takes an Observation. Got: {type(obs).__name__}")
         d = obs.x.shape[0]
-        g = self.gains(d)
-        nx, ox = np.asarray(obs.neighbor_x), np.asarray(obs.obstacle_x)  # arrays after validation
+        g = self._gains.get(d) or self.gains(d)
+        nx, ox = cast(Array, obs.neighbor_x), cast(Array, obs.obstacle_x)  # arrays after validation
         if self._solver == "numba" and not (g.by_risk and nx.shape[0] and obs.neighbor_risk is None):
             lay = self.layout(nx.shape[0] + ox.shape[0], d)
             out, rows = np.empty(lay.n_vars - 1), np.empty((2, lay.n_rows), dtype=np.bool_)
             nrisk = obs.neighbor_risk if obs.neighbor_risk is not None else _NO_RISK
-            delta, zeta, risk, fallback, status = kernel.single(
-                g, obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, nx, obs.neighbor_radius, obs.neighbor_u, nrisk,
-                ox, obs.obstacle_radius, ACTIVE_TOL, out, rows)
+            args = (g, obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, nx, obs.neighbor_radius, obs.neighbor_u,
+                    nrisk, ox, obs.obstacle_radius, ACTIVE_TOL, out, rows)
+            entry = self._entry.get(d)
+            if entry is None:
+                entry = self._entry[d] = kernel.entry_point(kernel.single, args)
+            delta, zeta, risk, fallback, status = entry(*args)
             if status != FAILED:  # a numerical failure is re-solved below, with the daqp safety net
                 return Command(u=out[:d], omega=out[d:], delta=delta, zeta=zeta, risk=risk, fallback=fallback,
                                row_active=rows[0], row_present=rows[1], layout=lay)
@@ -185,6 +189,11 @@ class Controller:
             status=sol.status, row_active=sol.active & ~fallback[:, None], row_present=qp.present, layout=lay,
             axis=qp.axis if scalar else None,
         )
+
+
+@lru_cache(maxsize=512)
+def _layout(n_others: int, d: int, bounded: bool, n_extra: int) -> RowLayout:
+    return RowLayout(n_others=n_others, dim=d, n_rot=1 if d == 2 else 3, bounded=bounded, n_extra=n_extra)
 
 
 def _batch(a: kernel.QPArrays, lay: RowLayout) -> QPBatch:

@@ -20,7 +20,7 @@ from .batched import PARALLEL_MIN, active_one, chunks, solve_one, workspace
 from .fallback import finish_one
 
 __all__ = ["ObsArrays", "QPArrays", "register", "registered", "agent_rows", "agent_risk", "rows_only",
-           "rows_and_solve", "risks", "single"]
+           "rows_and_solve", "risks", "single", "entry_point"]
 
 
 class ObsArrays(NamedTuple):
@@ -175,24 +175,32 @@ def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, tol, out,
     kn = nx.shape[0]
     k = kn + ox.shape[0]
     m, nv = rows.shape[1], out.shape[0] + 1
+    flags = np.zeros(2 * k + m + 1, dtype=np.bool_)  # the boolean arrays, carved from one allocation
+    static, mask = flags[:k].reshape((1, k)), flags[k:2 * k].reshape((1, k))
+    mask[:] = True
+    risk = np.full((1, k), np.nan)
+    if k == kn:  # neighbours only: the observation's own arrays, no copies
+        other_x, other_r, other_u = nx.reshape((1, k, d)), nr.reshape((1, k)), nu.reshape((1, k, d))
+    else:
+        other_x, other_r, other_u = np.empty((1, k, d)), np.empty((1, k)), np.zeros((1, k, d))
+        for j in range(k):
+            src = nx[j] if j < kn else ox[j - kn]
+            other_r[0, j] = nr[j] if j < kn else orad[j - kn]
+            static[0, j] = j >= kn
+            for a in range(d):
+                other_x[0, j, a] = src[a]
+                if j < kn:
+                    other_u[0, j, a] = nu[j, a]
+    if nrisk.shape[0] == kn:
+        for j in range(kn):
+            risk[0, j] = nrisk[j]
     obs = ObsArrays(x.reshape((1, d)), goal.reshape((1, d)), np.full(1, radius), Q.reshape((1, d, d)),
-                    u_last.reshape((1, d)), np.empty((1, k, d)), np.empty((1, k)), np.zeros((1, k, d)),
-                    np.full((1, k), np.nan), np.zeros((1, k), dtype=np.bool_), np.ones((1, k), dtype=np.bool_))
-    for j in range(k):
-        if j < kn:
-            obs.other_radius[0, j] = nr[j]
-            for a in range(d):
-                obs.other_x[0, j, a] = nx[j, a]
-                obs.other_u[0, j, a] = nu[j, a]
-            if nrisk.shape[0] == kn:
-                obs.other_risk[0, j] = nrisk[j]
-        else:
-            obs.other_radius[0, j] = orad[j - kn]
-            obs.other_static[0, j] = True
-            for a in range(d):
-                obs.other_x[0, j, a] = ox[j - kn, a]
-    qp = QPArrays(np.empty((1, m, nv)), np.empty((1, m)), np.empty((1, m), dtype=np.bool_), np.empty((1, nv)),
-                  np.empty((1, nv)), np.empty(1), np.empty(1), np.empty(1, dtype=np.bool_), np.zeros((1, 3)))
+                    u_last.reshape((1, d)), other_x, other_r, other_u, risk, static, mask)
+    f = np.zeros(m * nv + m + 2 * nv + 5)  # the float arrays of the QP, carved from one allocation
+    qp = QPArrays(f[:m * nv].reshape((1, m, nv)), f[m * nv:m * (nv + 1)].reshape((1, m)),
+                  flags[2 * k:2 * k + m].reshape((1, m)), f[m * (nv + 1):m * (nv + 1) + nv].reshape((1, nv)),
+                  f[m * (nv + 1) + nv:m * (nv + 1) + 2 * nv].reshape((1, nv)), f[-5:-4], f[-4:-3],
+                  flags[-1:], f[-3:].reshape((1, 3)))
     agent_rows(g, obs, 0, qp)
     z, lam = np.empty(nv), np.empty(m)
     status = solve_one(qp.H[0], qp.f[0], qp.A[0], qp.b[0], qp.present[0], z, lam, workspace(m, nv))
@@ -207,3 +215,16 @@ def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, tol, out,
         active[:] = False
     present[:] = qp.present[0]
     return delta, qp.zeta[0], qp.risk[0], fallback, status
+
+
+def entry_point(fn: Any, args: tuple) -> Any:
+    """The compiled entry of dispatcher ``fn`` for arguments of the types of ``args`` (compiling it if needed).
+
+    Calling it skips numba's per-call type resolution (≈ 1 µs for a gains record); the caller must pass arguments
+    of exactly these types on every call (the one-robot path does: the arrays of an ``Observation`` are always
+    C-contiguous, aligned, writeable float64).
+    """
+    sig = tuple(fn.typeof_pyval(a) for a in args)
+    if sig not in fn.overloads:
+        fn.compile(sig)
+    return fn.overloads[sig].entry_point

@@ -27,11 +27,18 @@ Array = NDArray[np.float64]
 
 
 def as_array(name: str, value: ArrayLike, shape: tuple[int | None, ...]) -> Array:
-    """``value`` as a float array of ``shape`` (None = any size), finite, or :class:`InvalidInputError`."""
+    """``value`` as a float array of ``shape`` (None = any size), finite, or :class:`InvalidInputError`.
+
+    The array is C-contiguous, aligned and writeable (copied where ``value`` is not): the compiled one-robot path
+    (:meth:`deadlock_cbf.Controller.command`) calls its kernel's entry point directly and relies on it.
+    """
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise InvalidInputError(f"{name} must be numeric. Got: {value!r}") from None
+    flags = arr.flags
+    if not (flags.c_contiguous and flags.aligned and flags.writeable):
+        arr = np.array(arr, order="C")
     got = arr.shape
     ok = len(got) == len(shape)
     if ok:
@@ -109,8 +116,8 @@ class Observation:
     def __post_init__(self) -> None:
         x = as_array("x", self.x, (None,))
         d = x.shape[0]
-        if d < 2:
-            raise InvalidInputError(f"x must have at least 2 coordinates. Got shape {x.shape}")
+        if d not in (2, 3):
+            raise InvalidInputError(f"x must have 2 or 3 coordinates (planar or spatial agents). Got shape {x.shape}")
         set_ = object.__setattr__
         set_(self, "x", x)
         set_(self, "goal", as_array("goal", self.goal, (d,)))

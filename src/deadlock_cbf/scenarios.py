@@ -106,8 +106,9 @@ class Scenario:
     def validate(self) -> None:
         """Raise :class:`ScenarioError` naming the first bad value."""
         s, g, r = self.starts, self.goals, self.radii
-        if s.ndim != 2 or s.shape[0] < 1 or s.shape[1] < 2:
-            raise ScenarioError(f"{self.name}: starts must be (N, d) with N >= 1, d >= 2. Got shape {s.shape}")
+        if s.ndim != 2 or s.shape[0] < 1 or s.shape[1] not in (2, 3):
+            raise ScenarioError(f"{self.name}: starts must be (N, d) with N >= 1 and d = 2 or 3 (planar or spatial "
+                                f"agents). Got shape {s.shape}")
         n, d = s.shape
         if g.shape != (n, d) or r.shape != (n,):
             raise ScenarioError(f"{self.name}: goals must be {(n, d)} and radii {(n,)}. Got {g.shape}, {r.shape}")
@@ -148,22 +149,28 @@ class Scenario:
         self._check_overlap()
 
     def _check_overlap(self) -> None:
-        rc = self.control_radii
-        if self.n_agents > 1:
-            e = self.starts[:, None] - self.starts[None]
-            gap = np.linalg.norm(e, axis=-1) - (rc[:, None] + rc[None])
-            np.fill_diagonal(gap, np.inf)
-            if gap.min() < 0:
-                i, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
-                raise ScenarioError(
-                    f"{self.name}: agents {i} and {j} overlap at the start (h < 0): distance "
-                    f"{np.linalg.norm(e[i, j]):.6g} < r_i + r_j = {rc[i] + rc[j]:.6g}; move them apart"
-                )
-        if self.obstacles_x.shape[0]:
-            gap = np.linalg.norm(self.starts[:, None] - self.obstacles_x[None], axis=-1) - (
-                rc[:, None] + self.obstacles_r[None])
-            if gap.min() < 0:
-                i, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
+        """Overlapping discs at the start, found by the grid search: O(N·k) memory, not all pairs."""
+        from .spatial import within_reach
+
+        rc, s = self.control_radii, np.ascontiguousarray(self.starts, dtype=float)
+        for centres, radii, self_search in ((s, rc, True), (self.obstacles_x, self.obstacles_r, False)):
+            if centres.shape[0] == 0 or (self_search and self.n_agents < 2):
+                continue
+            near = within_reach(s, np.ascontiguousarray(centres, dtype=float), np.asarray(radii, dtype=float),
+                                float(rc.max()), self_search)  # a superset of the overlapping pairs
+            i_idx = np.repeat(np.arange(s.shape[0]), near.shape[1])
+            j_idx = near.ravel()
+            keep = j_idx >= 0
+            i_idx, j_idx = i_idx[keep], j_idx[keep]
+            gap = np.linalg.norm(s[i_idx] - centres[j_idx], axis=-1) - (rc[i_idx] + radii[j_idx])
+            if gap.size and gap.min() < 0:
+                k = int(np.argmin(gap))
+                i, j = int(i_idx[k]), int(j_idx[k])
+                if self_search:
+                    i, j = min(i, j), max(i, j)
+                    raise ScenarioError(
+                        f"{self.name}: agents {i} and {j} overlap at the start (h < 0): distance "
+                        f"{np.linalg.norm(s[i] - s[j]):.6g} < r_i + r_j = {rc[i] + rc[j]:.6g}; move them apart")
                 raise ScenarioError(f"{self.name}: agent {i} overlaps obstacle {j} at the start (h < 0)")
 
     def perturbed(self, seed: int | None) -> Scenario:

@@ -61,15 +61,15 @@ def _quadprog(H: Array, f: Array, A: Array, b: Array) -> tuple[Array, Array, int
     return np.asarray(x, dtype=float), np.asarray(lam, dtype=float), OPTIMAL
 
 
-def _clarabel(H: Array, f: Array, A: Array, b: Array) -> tuple[Array, Array, int]:
+def _clarabel(H: Array, f: Array, A: Array, b: Array, tol: float = 1e-10) -> tuple[Array, Array, int]:
     import clarabel
     from scipy import sparse
 
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     # 1e-10: as tight as the interior-point method reliably reaches (1e-12 stalls on tight, rank-deficient QPs)
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
-    settings.tol_ktratio = 1e-8
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
+    settings.tol_ktratio = 100 * tol
     cones = [clarabel.NonnegativeConeT(A.shape[0])] if A.shape[0] else []
     solver = clarabel.DefaultSolver(
         sparse.csc_matrix(np.diag(H)), f, sparse.csc_matrix(A), b, cones, settings
@@ -78,8 +78,11 @@ def _clarabel(H: Array, f: Array, A: Array, b: Array) -> tuple[Array, Array, int
     name = str(sol.status)
     if name.endswith("Solved") and "Almost" not in name:
         return np.asarray(sol.x, dtype=float), np.asarray(sol.z, dtype=float), OPTIMAL
-    if name.endswith("AlmostSolved"):
-        return np.asarray(sol.x, dtype=float), np.asarray(sol.z, dtype=float), OPTIMAL
+    if name.endswith("AlmostSolved"):  # accepted only where it is feasible (rows are unit-norm here)
+        x = np.asarray(sol.x, dtype=float)
+        if A.shape[0] == 0 or float(np.max(A @ x - b)) <= 1e-7 * (1.0 + float(np.max(np.abs(b)))):
+            return x, np.asarray(sol.z, dtype=float), OPTIMAL
+        return np.full(H.shape, np.nan), np.zeros(A.shape[0]), FAILED
     status = INFEASIBLE if "Infeasible" in name else FAILED
     return np.full(H.shape, np.nan), np.zeros(A.shape[0]), status
 

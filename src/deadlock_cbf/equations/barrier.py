@@ -17,7 +17,7 @@ from numba.extending import overload
 __all__ = ["distance_barrier", "barrier_rate", "pair_barrier", "register_barrier"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def distance_barrier(xi: np.ndarray, xj: np.ndarray, rsum: float, grad: np.ndarray) -> float:
     """h_ij (Eq. 3) for centres xi, xj (d,) and radius sum r_i + r_j; ∇_{x_i}h_ij into ``grad`` (d,)."""
     h = -rsum * rsum
@@ -28,7 +28,7 @@ def distance_barrier(xi: np.ndarray, xj: np.ndarray, rsum: float, grad: np.ndarr
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def barrier_rate(grad: np.ndarray, ui: np.ndarray, uj: np.ndarray, static: bool) -> float:
     """ḣ_ij = ∇_{x_i}h_ijᵀ(u_i − u_j) for single integrators (u_j = 0 for a static obstacle) (Eq. 17)."""
     s = 0.0
@@ -54,7 +54,7 @@ def pair_barrier(g, xi, xj, rsum, grad):  # noqa: ANN001, ANN201 - typed by numb
     raise NotImplementedError("pair_barrier is only callable from compiled code")
 
 
-@overload(pair_barrier)
+@overload(pair_barrier, inline="always")
 def _pair_barrier(g, xi, xj, rsum, grad):  # noqa: ANN001, ANN202
     fn = _BARRIERS.get(getattr(g, "instance_class", None), distance_barrier)
     return lambda g, xi, xj, rsum, grad: fn(xi, xj, rsum, grad)

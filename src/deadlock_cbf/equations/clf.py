@@ -21,7 +21,7 @@ from .so import o_column
 __all__ = ["goal_clf", "rotated_clf"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def goal_clf(x: np.ndarray, goal: np.ndarray) -> float:
     """V(x) = ‖x − g‖² (its gradient 2(x − g) is formed where it is used)."""
     v = 0.0
@@ -30,7 +30,7 @@ def goal_clf(x: np.ndarray, goal: np.ndarray) -> float:
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotated_clf(x: np.ndarray, goal: np.ndarray, Q: np.ndarray, center: np.ndarray, a_out: np.ndarray,
                 dvq: np.ndarray, dga: np.ndarray, work: np.ndarray) -> float:
     """V_q (Eq. 11) and, into the outputs, a = ∇ₓV_q (d,), ∂V_q/∂ω (k,) and ∂a/∂ω (d, k) (Eq. 12).

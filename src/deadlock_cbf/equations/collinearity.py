@@ -19,7 +19,7 @@ __all__ = ["collinearity", "psi", "aux_gradient", "DEGENERATE_SIN2"]
 DEGENERATE_SIN2 = 1e-10
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def collinearity(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float]:
     """(D, ‖a‖², ‖b‖², aᵀb) of Eq. 14."""
     aa = 0.0
@@ -32,7 +32,7 @@ def collinearity(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, flo
     return 0.5 * (aa * bb - ab * ab), aa, bb, ab
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def psi(h: float, width: float) -> tuple[float, float]:
     """ψ(h) = exp(−(h/σ)²) and ψ'(h) = −2h/σ² ψ(h) (Eq. 15)."""
     s = h / width
@@ -40,7 +40,7 @@ def psi(h: float, width: float) -> tuple[float, float]:
     return value, -2.0 * s / width * value
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def aux_gradient(a: np.ndarray, b: np.ndarray, dga: np.ndarray, aa: float, bb: float, ab: float, ps: float,
                  dps: float, gap: float, gx: np.ndarray, gw: np.ndarray) -> None:
     """∇ₓh_D (d,) into gx and ∂h_D/∂ω (k,) into gw (Eq. 16), with gap = D − ε."""

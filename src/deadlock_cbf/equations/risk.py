@@ -16,19 +16,19 @@ __all__ = ["risk_term", "indicator", "responsibility", "RISK_FLOOR"]
 RISK_FLOOR = 1e-9
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def risk_term(hdot: float, h: float, alpha: float) -> float:
     """One neighbour's term of Eq. 17: −ḣ_ij − α h_ij (how far the CBF condition is from being violated)."""
     return -hdot - alpha * h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def indicator(risk: float, c: float, steepness: float) -> float:
     """ζ(R) = 1 / (1 + exp(−t (R − c))) (Eq. 18)."""
     return 1.0 / (1.0 + np.exp(-steepness * (risk - c)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def responsibility(own_risk: float, other_risk: float, static: bool, by_risk: bool) -> float:
     """W_i of agent i towards one sensed other (Lemma 2, W_i + W_j = 1); an unknown (NaN) risk counts as 1."""
     if static:

@@ -18,17 +18,19 @@ from numba import njit
 __all__ = ["cleared", "clf_row", "cbf_row", "aux_row", "box_rows", "cost"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cleared(qp, i):  # noqa: ANN001, ANN201 - a kernel.QPArrays record
     """Agent i's rows of ``qp`` (A (m, n), b (m,), present (m,)), zeroed and all absent."""
     A, b, present = qp.A[i], qp.b[i], qp.present[i]
-    A[:] = 0.0
-    b[:] = 0.0
-    present[:] = False
+    for r in range(A.shape[0]):  # explicit loops: cheaper than slice assignment on these small arrays
+        b[r] = 0.0
+        present[r] = False
+        for c in range(A.shape[1]):
+            A[r, c] = 0.0
     return A, b, present
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def clf_row(A: np.ndarray, x: np.ndarray, goal: np.ndarray, V: float, a: np.ndarray,
             dvq: np.ndarray, Vq: float, zeta: float, gamma: float, scale: float) -> float:
     """Eq. 20a into row A (n,), returns its bound; ``scale`` multiplies V and V_q (a formulation's units)."""
@@ -41,7 +43,7 @@ def clf_row(A: np.ndarray, x: np.ndarray, goal: np.ndarray, V: float, a: np.ndar
     return -gamma * ((1.0 - zeta) * V + zeta * Vq) * scale
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cbf_row(A: np.ndarray, grad_h: np.ndarray, h: float, weight: float, alpha: float) -> float:
     """Eq. 20b into row A (n,) (−∇hᵀu ≤ W α h); returns the bound."""
     for c in range(grad_h.shape[0]):
@@ -49,7 +51,7 @@ def cbf_row(A: np.ndarray, grad_h: np.ndarray, h: float, weight: float, alpha: f
     return weight * alpha * h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def aux_row(A: np.ndarray, gx: np.ndarray, gw: np.ndarray, h_d: float, beta: float) -> float:
     """Eq. 20c into row A (n,) (−∇ₓh_Dᵀu − (∂h_D/∂ω)ᵀω ≤ β h_D); returns the bound."""
     d = gx.shape[0]
@@ -60,7 +62,7 @@ def aux_row(A: np.ndarray, gx: np.ndarray, gw: np.ndarray, h_d: float, beta: flo
     return beta * h_d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def box_rows(A: np.ndarray, b: np.ndarray, present: np.ndarray, r0: int, col0: int, count: int,
              upper: float, lower: float) -> int:
     """Rows z_c ≤ upper (count rows), then −z_c ≤ lower, for c = col0 … col0 + count − 1; returns the next row."""
@@ -74,7 +76,7 @@ def box_rows(A: np.ndarray, b: np.ndarray, present: np.ndarray, r0: int, col0: i
     return r0 + 2 * count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cost(H: np.ndarray, f: np.ndarray, d: int, k: int, p: float, q: float, omega_nominal: float) -> None:
     """diag(H) = 2·[1…1, q…q, p] and f = −2q ω_nom on the first rate (0 elsewhere): the cost of Eq. 20."""
     for c in range(d + k + 1):

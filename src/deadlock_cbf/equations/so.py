@@ -15,7 +15,7 @@ __all__ = ["o_column", "rotation_angle", "turn_axis", "axis_rotation", "VERTICAL
 VERTICAL_COS = 0.95
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def o_column(v: np.ndarray, lc: int, out: np.ndarray) -> None:
     """out (d,) = column ``lc`` of O_d(v): the velocity of v under a unit rate about basis element lc."""
     if v.shape[0] == 2:
@@ -28,7 +28,7 @@ def o_column(v: np.ndarray, lc: int, out: np.ndarray) -> None:
         out[0], out[1], out[2] = -v[1], v[0], 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotation_angle(Q: np.ndarray) -> float:
     """The angle of a rotation Q (d, d): signed atan2 in 2D, in [0, π] from the trace in 3D."""
     if Q.shape[0] == 2:
@@ -37,7 +37,7 @@ def rotation_angle(Q: np.ndarray) -> float:
     return np.arccos(min(max(tr, -1.0), 1.0))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def turn_axis(x: np.ndarray, goal: np.ndarray, out: np.ndarray) -> None:
     """The 3D turning axis n (3,): e_z made normal to the goal direction (e_x near vertical), unit length."""
     nrm = 0.0
@@ -55,7 +55,7 @@ def turn_axis(x: np.ndarray, goal: np.ndarray, out: np.ndarray) -> None:
         out[a] /= nn
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def axis_rotation(theta: float, axis: np.ndarray, Q: np.ndarray) -> None:
     """Q (d, d) = the rotation by θ: R(θ) in 2D, exp(θ n̂) = I + sin θ K + (1 − cos θ) K² about ``axis`` in 3D."""
     sn, cs = np.sin(theta), np.cos(theta)

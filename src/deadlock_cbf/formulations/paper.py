@@ -52,7 +52,7 @@ class PaperGains(NamedTuple):
     center: np.ndarray  #: (d,) rotation centre c_Q
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _barriers(g, obs, i, hs, grads):
     """h_ij into hs (K,), ∇h_ij into grads (K, d); returns (R_i of Eq. 17, number sensed)."""
     xi, ri = obs.x[i], obs.radius[i]

@@ -83,7 +83,7 @@ class RoundaboutGains(NamedTuple):
     speed_factor: float
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _neighbors(g, obs, i, hs, grads, centroid):
     """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,).
 
