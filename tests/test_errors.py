@@ -145,3 +145,45 @@ def test_builtin_errors():
         builtin("nope")
     with pytest.raises(ScenarioError, match="fixed number of agents"):
         builtin("paper-swap", 5)
+
+
+@pytest.mark.parametrize("value", [True, "1.5", [1.0], None])
+def test_parameter_values_must_be_numbers(value):
+    with pytest.raises(InvalidParameterError, match="gamma must be a real number"):
+        Params(gamma=value)
+
+
+def test_yaml_files_strict(tmp_path):
+    from deadlock_cbf.scenarios import load_scenario
+
+    agent = "agents:\n  - {start: [0, 0], goal: [5, 0], radius: 1}\n"
+    dup = tmp_path / "dup.yaml"
+    dup.write_text(agent + "dt: 0.05\ndt: 0.1\n")
+    with pytest.raises(ScenarioError, match="'dt' is given twice"):
+        load_scenario(dup)
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes(agent.encode() + b"description: caf\xe9\n")
+    with pytest.raises(ScenarioError, match="not UTF-8"):
+        load_scenario(latin)
+    with pytest.raises(ScenarioError, match="is a folder"):
+        load_scenario(tmp_path)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["run", "head-on", "--method", "adaptive", "--seed", "-1"], ["seed", "non-negative"]),
+    (["run", "head-on", "--method", "adaptive", "--steps", "1000000000"], ["GiB record"]),
+    (["run", "circle-swap", "--agents", "200000", "--method", "adaptive"], ["200000 agents", "100000"]),
+    (["run", "circle-swap", "--agents", "3000", "--method", "adaptive", "--steps", "2"], ["sensing radius"]),
+    (["run", "crossing", "--agents", "3", "--method", "adaptive"], ["even number"]),
+    (["reproduce", "--jobs", "0"], ["--jobs", "positive"]),
+])
+def test_cli_sizes_and_counts_are_checked(tmp_path, capsys, argv, words):
+    from deadlock_cbf.cli import main
+
+    out = ["--out", str(tmp_path / "o")]
+    assert main(argv + out) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    for w in words:
+        assert w in err, err
+    assert not (tmp_path / "o").exists() and not any(p.name.startswith(".") for p in tmp_path.iterdir())

@@ -8,7 +8,7 @@ package is missing (``pip install 'deadlock-cbf[bench]'``) are reported as skipp
    rows + solve, its per-robot interface ``Controller.command`` (alone, and with the construction and validation
    of the ``Observation``), daqp's native API, qpsolvers + OSQP (the authors' stack), qpsolvers + daqp, cvxpy with
    Parameters, cvxopt; with the largest deviation of each route's command from a tight reference (clarabel,
-   tolerances 1e-12, only its feasible solutions);
+   tolerances 1e-12 where it converges, else daqp at primal 1e-10 / dual 1e-12);
 2. a whole ``adaptive`` step with N = 1000 (sensing radius: ≈ 10 neighbours): the project's batched step against
    a per-agent loop over each peer (the loop's solve time measured on a subset of agents and scaled to N);
 3. scaling of the full step from N = 10 to 10 000, with the exponent fitted between 1 000 and 10 000.
@@ -126,7 +126,18 @@ def _peer_solvers() -> dict[str, Solve | None]:
         peers["cvxopt solvers.qp"] = _cvxopt
     else:
         peers["cvxopt solvers.qp"] = None
-    return peers
+    return {name: None if fn is None else _failures_as_none(fn) for name, fn in peers.items()}
+
+
+def _failures_as_none(fn: Solve) -> Solve:
+    """A peer whose solve raises (e.g. cvxpy's SolverError) returns None, which the report counts as failed."""
+    def solve(*args: Array) -> Any:
+        try:
+            return fn(*args)
+        except Exception:  # noqa: BLE001 - any peer failure is a failed solve, reported as such
+            return None
+
+    return solve
 
 
 def _cvxpy_route() -> Solve:
@@ -151,11 +162,15 @@ def _cvxpy_route() -> Solve:
 
 
 def _reference(H: Array, f: Array, A: Array, b: Array) -> Array:
-    """The tight reference solution (NaN where the QP is infeasible: no route has a command to compare there)."""
-    from .solvers import OPTIMAL, _clarabel
+    """The tight reference solution: clarabel at 1e-12 where it converges, else daqp at primal 1e-10 / dual 1e-12
+    (an active-set method, exact to round-off); NaN where neither solves it (no route is compared there)."""
+    from .solvers import OPTIMAL, _clarabel, _daqp
 
-    z, _, status = _clarabel(H, f, A, b, tol=1e-12)
-    return z if status == OPTIMAL else np.full(H.shape, np.nan)
+    for solve in (lambda: _clarabel(H, f, A, b, tol=1e-12), lambda: _daqp(H, f, A, b)):
+        z, _, status = solve()
+        if status == OPTIMAL:
+            return z
+    return np.full(H.shape, np.nan)
 
 
 def _rows(qp: QPBatch, i: int) -> tuple[Array, Array, Array, Array]:
@@ -326,7 +341,8 @@ def _cell(v: tuple[float, float] | None, base: float) -> str:
 def format_report(res: dict[str, Any]) -> str:
     lines = [f"JIT warm-up (first call; cached on disk afterwards): {res['warmup_s']:.2f} s", "",
              "Per-agent solve of Eq. 20 (paper formulation, with its auxiliary rows; every route given the same "
-             "unit-norm rows), median µs [max |Δu| vs clarabel at 1e-12; above 1e-6: not ranked]:"]
+             "unit-norm rows), median µs [max |Δu| vs a tight reference (clarabel 1e-12, else daqp 1e-10); "
+             "above 1e-6: not ranked]:"]
     ks = list(res["per_agent_us"])
     names = [n for n in res["per_agent_us"][ks[0]] if not n.startswith("instances")]
     base = {k: res["per_agent_us"][k][SOLVE_ONLY][0] for k in ks}

@@ -14,7 +14,10 @@ import numpy as np
 from .errors import ScenarioError
 from .scenarios import Scenario
 
-__all__ = ["BUILTINS", "builtin", "builtin_names"]
+__all__ = ["BUILTINS", "builtin", "builtin_names", "MAX_AGENTS"]
+
+#: the most agents a built-in scenario is generated with (the batched step is measured up to 10 000)
+MAX_AGENTS = 100_000
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,9 @@ def _doorway(n: int) -> Scenario:
 
 
 def _crossing(n: int) -> Scenario:
-    m = max(1, n // 2)
+    if n < 2 or n % 2:
+        raise ScenarioError(f"crossing needs an even number of agents (two equal groups), at least 2. Got --agents {n}")
+    m = n // 2
     lane = 5.0 * (np.arange(m) - (m - 1) / 2)
     a = np.stack([np.full(m, -15.0), lane], axis=1)
     b = np.stack([lane, np.full(m, -15.0)], axis=1)
@@ -162,6 +167,8 @@ def builtin(name: str, n_agents: int | None = None) -> Scenario:
     if n_agents is not None:
         if isinstance(n_agents, bool) or not isinstance(n_agents, int) or n_agents < 1:
             raise ScenarioError(f"the number of agents must be a positive integer. Got {n_agents!r}")
+        if n_agents > MAX_AGENTS:
+            raise ScenarioError(f"{n_agents} agents is more than the {MAX_AGENTS} a built-in scenario may have")
         if entry.fixed_agents and n_agents != entry.default_agents:
             raise ScenarioError(f"{name} has a fixed number of agents ({entry.default_agents}). Got {n_agents}")
     return entry.build(n_agents if n_agents is not None else entry.default_agents)

@@ -145,6 +145,8 @@ def _reproduce(args: argparse.Namespace) -> None:
     from .reproduce import _jobs, reproduce
     from .runner import output_dir
 
+    if args.jobs is not None and args.jobs < 1:
+        raise DeadlockCBFError(f"--jobs must be a positive number of worker processes. Got {args.jobs}")
     kw = {"ns": (4, 5), "trials": 2, "steps": 150} if args.quick else {}
     total = len(_jobs(kw.get("ns", range(4, 13)), kw.get("trials", 10), kw.get("steps", 500)))  # type: ignore[arg-type]
     with output_dir(args.out, args.overwrite) as tmp, tqdm(total=total, desc="reproduce", unit="job") as bar:

@@ -24,6 +24,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+import numpy as np
+
 from .errors import InvalidParameterError
 
 __all__ = ["Params", "preset", "PRESETS", "DEFAULT_PRESET", "PARAM_DOCS"]
@@ -187,11 +189,9 @@ def _formulations() -> dict:
 
 
 def _as_float(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise InvalidParameterError(f"{name} must be a real number. Got: {name}={value!r}") from None
+    if isinstance(value, (bool, str)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        hint = " (a string; in YAML write a number such as 1.5 or 1.0e-3)" if isinstance(value, str) else ""
+        raise InvalidParameterError(f"{name} must be a real number. Got: {name}={value!r}{hint}")
     value = float(value)
     if not math.isfinite(value):
         raise InvalidParameterError(f"{name} must be finite. Got: {name}={value!r}")

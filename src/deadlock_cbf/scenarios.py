@@ -177,6 +177,8 @@ class Scenario:
         """A seeded trial: random rotation of the configuration and a small jitter of each start."""
         if seed is None:
             return self
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ScenarioError(f"seed must be a non-negative integer (or None for the exact scenario). Got {seed!r}")
         rng = np.random.default_rng(seed)
         if self.dim == 2:
             a = rng.uniform(0.0, 2.0 * np.pi)
@@ -326,13 +328,41 @@ def from_mapping(data: Any, source: str = "scenario") -> Scenario:
     )
 
 
+#: the largest scenario file read (a scenario of 100 000 agents is ≈ 10 MB of YAML)
+MAX_YAML_BYTES = 64 * 1024 * 1024
+
+
+class _StrictLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
+    """YAML's safe loader (libyaml's when installed) that refuses a key given twice in one mapping."""
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> dict:
+        seen: set = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                raise ScenarioError(f"line {key_node.start_mark.line + 1}: the key {key!r} is given twice; keep one")
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a YAML scenario file."""
+    """Read and validate a YAML scenario file (UTF-8, at most :data:`MAX_YAML_BYTES`, no repeated keys)."""
     p = Path(path)
+    if p.is_dir():
+        raise ScenarioError(f"{str(p)!r} is a folder; give a scenario file (.yaml) or a built-in name")
     if not p.is_file():
         raise ScenarioError(f"scenario file not found: {str(p)!r}")
+    size = p.stat().st_size
+    if size > MAX_YAML_BYTES:
+        raise ScenarioError(f"{p}: {size} bytes is more than the {MAX_YAML_BYTES} a scenario file may have")
     try:
-        data = yaml.safe_load(p.read_text())
+        text = p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start}); save the file as UTF-8") from None
+    try:
+        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a safe loader
+    except ScenarioError as exc:
+        raise ScenarioError(f"{p}: {exc}") from None
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{p}: not valid YAML: {exc}") from None
     return from_mapping(data, source=str(p))

@@ -296,8 +296,32 @@ def simulate_many(
     return _record(list(scenarios), controller, steps, progress, None)
 
 
+#: the largest record a simulation may allocate [bytes] (time first, agents second, every recorded array)
+MAX_RECORD_BYTES = 8 * 1024**3
+#: without a sensing radius every agent senses every other: refuse more sensed pairs than this
+MAX_ALL_PAIRS = 2 * 10**6
+
+
+def check_run_size(n: int, d: int, steps: object, sensing_radius: float | None) -> int:
+    """``steps`` as a positive int, or :class:`ScenarioError` for a run that cannot be recorded or sensed."""
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ScenarioError(f"steps must be a positive integer. Got {steps!r}")
+    per_step = n * 8 * (4 * d + d * d + d * (d - 1) // 2 + 8)
+    if int(steps) * per_step > MAX_RECORD_BYTES:
+        raise ScenarioError(
+            f"{steps} steps of {n} agents need a {int(steps) * per_step / 1024**3:.0f} GiB record (limit "
+            f"{MAX_RECORD_BYTES / 1024**3:.0f} GiB); use fewer steps or agents")
+    if sensing_radius is None and n * (n - 1) > MAX_ALL_PAIRS:
+        raise ScenarioError(
+            f"{n} agents with no sensing radius: every agent would sense all {n - 1} others ({n * (n - 1):.2g} "
+            f"pairs per step); set params sensing_radius (e.g. a few radii)")
+    return int(steps)
+
+
 def _record(scenarios: list[Scenario], controller: Controller, k: int, progress: Callable[[int], None] | None,
             settled: Callable[[Array, int], bool] | None) -> list[Trajectory]:
+    k = check_run_size(sum(sc.n_agents for sc in scenarios), scenarios[0].dim, k,
+                       controller.params.sensing_radius)
     world = World.of(scenarios)
     states = [initial_state(sc, controller) for sc in scenarios]
     state = states[0] if len(states) == 1 else SimState(

@@ -4,7 +4,8 @@ Backends: ``numba`` (default: the batched compiled least-distance kernel of :mod
 agents in one call), ``daqp`` (a dual active-set solver, exact to round-off, one call per agent), ``quadprog``
 (Goldfarb–Idnani) and ``clarabel`` (interior point), the last two from the ``test`` extra.  Before solving,
 every present row is scaled to unit norm (the solution is unchanged, the conditioning improves); a zero row is
-dropped if it holds (b ≥ 0) and makes the QP infeasible otherwise.
+dropped if it holds (b ≥ 0) and makes the QP infeasible otherwise.  An agent whose solve fails numerically (not
+an infeasibility) is re-solved with ``daqp``, so that a solver's round-off failure never becomes a fallback.
 """
 
 from __future__ import annotations
@@ -180,4 +181,10 @@ def solve_batch(qp: QPBatch, solver: str = "numba") -> QPSolution:
         lam[i, rows] = li * scale[i, rows]
         resid = bs[i, rows] - As[i, rows] @ zi
         active[i, rows] = resid <= ACTIVE_TOL * (1.0 + np.abs(bs[i, rows]))
+    failed = np.flatnonzero(status == FAILED)
+    if failed.size and solver != "daqp":  # a numerical failure (not an infeasibility) gets daqp as a safety net
+        sub = QPBatch(H_diag=qp.H_diag[failed], f=qp.f[failed], A=qp.A[failed], b=qp.b[failed],
+                      present=qp.present[failed], layout=qp.layout)
+        again = solve_batch(sub, "daqp")
+        z[failed], lam[failed], status[failed], active[failed] = again.z, again.lam, again.status, again.active
     return QPSolution(z=z, lam=lam, status=status, active=active)

@@ -55,15 +55,15 @@ class PaperGains(NamedTuple):
 @njit(cache=True, inline="always")
 def _barriers(g, obs, i, hs, grads):
     """h_ij into hs (K,), ∇h_ij into grads (K, d); returns (R_i of Eq. 17, number sensed)."""
-    xi, ri = obs.x[i], obs.radius[i]
+    xi, ri, ui = obs.x[i], obs.radius[i], obs.u_last[i]
+    ox, orad, ou, static, mask = obs.other_x[i], obs.other_radius[i], obs.other_u[i], obs.other_static[i], obs.mask[i]
     total = 0.0
     count = 0
-    for j in range(obs.other_x.shape[1]):
-        hs[j] = pair_barrier(g, xi, obs.other_x[i, j], ri + obs.other_radius[i, j], grads[j])
-        if obs.mask[i, j]:
+    for j in range(ox.shape[0]):
+        hs[j] = pair_barrier(g, xi, ox[j], ri + orad[j], grads[j])
+        if mask[j]:
             count += 1
-            hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j], obs.other_static[i, j])
-            total += risk_term(hdot, hs[j], g.alpha)
+            total += risk_term(barrier_rate(grads[j], ui, ou[j], static[j]), hs[j], g.alpha)
     return g.phi + total / max(count, 1), count
 
 
@@ -99,10 +99,11 @@ def rows(g, obs, i, qp):
     b[0] = clf_row(A[0], xi, gi, V, a, dvq, Vq, zeta, g.gamma, 1.0)
     present[0] = True
     degenerate = False
+    mask, orisk, static = obs.mask[i], obs.other_risk[i], obs.other_static[i]
     for j in range(K):
-        if not obs.mask[i, j]:
+        if not mask[j]:
             continue
-        w = responsibility(R, obs.other_risk[i, j], obs.other_static[i, j], g.by_risk)
+        w = responsibility(R, orisk[j], static[j], g.by_risk)
         b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, g.alpha)
         present[1 + j] = True
         if g.method == 0 or zeta < g.zeta_min:
