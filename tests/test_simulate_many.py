@@ -14,7 +14,7 @@ from deadlock_cbf.simulator import simulate, simulate_many
 
 CASES = [
     ("circle-swap", 4, "paper", {}),
-    ("circle-swap", 5, "roundabout", {"sensing_radius": 6.0}),
+    ("circle-swap", 5, "roundabout", {"sensing_radius": 6.0, "u_max": 20.0}),
     ("obstacle-swap", None, "roundabout", {}),  # unicycles around a static obstacle
     ("single-obstacle", None, "paper", {"responsibility": "risk"}),
     ("sphere-swap", None, "roundabout", {}),  # 3D

@@ -262,7 +262,7 @@ def full_step(ns: tuple[int, ...] = (10, 100, 1000, 3000, 10000), preset_name: s
     out: dict[str, Any] = {}
     for n in ns:
         sc = _grid_scenario(n)
-        ctl = Controller("adaptive", preset(preset_name).replace(sensing_radius=8.0))
+        ctl = Controller("adaptive", preset(preset_name).replace(sensing_radius=8.0, u_max=40.0))
         st = initial_state(sc, ctl)
         st, _ = step(sc, st, ctl)
         k = observe(st.x, sc.goals, sc.radii, st.Q, st.u_last, sensing_radius=8.0).mask.shape[1]
@@ -283,7 +283,7 @@ def step_vs_loops(n: int = 1000, subset: int = 50) -> dict[str, Any]:
     (timed on ``subset`` agents and scaled to N), the project in its batched kernel.
     """
     sc = _grid_scenario(n)
-    ctl = Controller("adaptive", preset("roundabout").replace(sensing_radius=8.0))
+    ctl = Controller("adaptive", preset("roundabout").replace(sensing_radius=8.0, u_max=40.0))
     st = initial_state(sc, ctl)
     st, _ = step(sc, st, ctl)
     ours = _median_time(lambda: step(sc, st, ctl)) * 1e3

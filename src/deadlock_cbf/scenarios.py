@@ -140,6 +140,9 @@ class Scenario:
             raise ScenarioError(f"{self.name}: projection_distance must be > 0. Got {self.projection_distance}")
         if self.headings is not None and self.headings.shape != (n,):
             raise ScenarioError(f"{self.name}: headings must have one entry per agent ({n})")
+        if self.headings is not None and not np.all(np.isfinite(self.headings)):
+            i = int(np.flatnonzero(~np.isfinite(self.headings))[0])
+            raise ScenarioError(f"{self.name}: heading of agent {i} must be finite. Got {self.headings[i]!r}")
         if self.preset is not None:
             preset(self.preset)
         try:

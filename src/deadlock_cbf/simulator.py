@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from .controller import CommandBatch, Controller
 from .errors import ScenarioError
+from .params import Params
 from .rotation import initial_rotation
 from .scenarios import Scenario
 from .sensing import gather, sensed
@@ -117,6 +118,7 @@ class World:
 
 def step(scenario: Scenario, state: SimState, controller: Controller) -> tuple[SimState, CommandBatch]:
     """Advance all agents by one step of ``scenario.dt``; returns the new state and the commands."""
+    check_step_safety(scenario, controller.params)
     return advance(World.of([scenario]), state, controller)
 
 
@@ -318,10 +320,44 @@ def check_run_size(n: int, d: int, steps: object, sensing_radius: float | None) 
     return int(steps)
 
 
+def check_step_safety(scenario: Scenario, params: Params) -> None:
+    """Refuse a step ``dt`` the discrete-time guarantees do not cover (:class:`ScenarioError` with the fix).
+
+    * α·dt ≤ 1: with h convex in x_i − x_j, h⁺ ≥ h + dt·ḣ ≥ (1 − α dt) h ≥ 0 (single integrators, and unicycles
+      through the exact mapping, whose controlled point moves by exactly dt·u);
+    * κ_θ·dt ≤ 1 (roundabout): the same for the CBF that keeps the rotation angle in [0, θ_cap];
+    * with a sensing radius r_s, nothing an agent does not sense may reach it within one step: two agents may each
+      move √d·u_max·dt, so √d·u_max·dt ≤ (r_s − r_max)/2 — which needs ``u_max``.
+    """
+    dt = scenario.dt
+    if params.alpha * dt > 1.0:
+        raise ScenarioError(
+            f"dt = {dt:g} s with alpha = {params.alpha:g} 1/s: the discrete-time CBF guarantee needs alpha·dt <= 1; "
+            f"use dt <= {1.0 / params.alpha:.3g} s or alpha <= {1.0 / dt:.3g}")
+    if params.formulation == "roundabout" and params.kappa_theta * dt > 1.0:
+        raise ScenarioError(
+            f"dt = {dt:g} s with kappa_theta = {params.kappa_theta:g} 1/s: the rotation-state CBF needs "
+            f"kappa_theta·dt <= 1; use dt <= {1.0 / params.kappa_theta:.3g} s or kappa_theta <= {1.0 / dt:.3g}")
+    rs = params.sensing_radius
+    if rs is None:
+        return
+    r_max = float(scenario.control_radii.max())
+    if rs <= r_max:
+        raise ScenarioError(f"sensing_radius = {rs:g} must exceed the largest agent radius ({r_max:g})")
+    v_max = (rs - r_max) / (2.0 * np.sqrt(scenario.dim) * dt)
+    if params.u_max is None or params.u_max > v_max:
+        got = "no u_max" if params.u_max is None else f"u_max = {params.u_max:g}"
+        raise ScenarioError(
+            f"sensing_radius = {rs:g} with dt = {dt:g} s and {got}: an agent could reach a neighbour it does not "
+            f"sense within one step; set u_max <= {v_max:.4g} (length/s per axis)")
+
+
 def _record(scenarios: list[Scenario], controller: Controller, k: int, progress: Callable[[int], None] | None,
             settled: Callable[[Array, int], bool] | None) -> list[Trajectory]:
     k = check_run_size(sum(sc.n_agents for sc in scenarios), scenarios[0].dim, k,
                        controller.params.sensing_radius)
+    for sc in scenarios:
+        check_step_safety(sc, controller.params)
     world = World.of(scenarios)
     states = [initial_state(sc, controller) for sc in scenarios]
     state = states[0] if len(states) == 1 else SimState(

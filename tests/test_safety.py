@@ -1,0 +1,67 @@
+"""Safety as a property: no collision and no NaN over random scenarios (2D/3D, unicycles, obstacles, unequal radii,
+input bounds, sensing radius, both presets, every method); and the step checks that make it hold."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from deadlock_cbf import METHODS, Controller, Scenario, ScenarioError, compute_metrics, preset, simulate
+from deadlock_cbf.builtins import builtin
+
+
+def _scenario(rng: np.random.Generator, n: int, d: int, unicycle: bool, obstacle: bool) -> Scenario:
+    radii = rng.uniform(0.5, 2.0, n)
+    pts: list[np.ndarray] = []
+    half = 4.0 * n ** (1.0 / d) + 4.0
+    while len(pts) < n:
+        p = rng.uniform(-half, half, d)
+        if all(np.linalg.norm(p - q) > radii[len(pts)] + radii[k] + 0.8 for k, q in enumerate(pts)) and (
+                not obstacle or np.linalg.norm(p) > radii[len(pts)] + 2.8):
+            pts.append(p)
+    starts = np.array(pts)
+    goals = -starts + rng.normal(0, 1.0, starts.shape)  # cross the middle: everyone interacts
+    kw: dict = {}
+    if obstacle:
+        kw.update(obstacles_x=np.zeros((1, d)), obstacles_r=np.array([2.0]))
+    if unicycle:
+        kw.update(dynamics="unicycle", projection_distance=0.3)
+    return Scenario(name="random", starts=starts, goals=goals, radii=radii, steps=160, **kw)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(2, 6), d=st.sampled_from([2, 3]), unicycle=st.booleans(),
+       obstacle=st.booleans(), preset_name=st.sampled_from(["paper", "roundabout"]),
+       method=st.sampled_from(METHODS), bounded=st.booleans(), sensing=st.booleans())
+def test_no_collision_no_nan(seed, n, d, unicycle, obstacle, preset_name, method, bounded, sensing):
+    rng = np.random.default_rng(seed)
+    sc = _scenario(rng, n, d, unicycle and d == 2, obstacle)
+    p = preset(preset_name)
+    if preset_name == "paper":
+        p = p.replace(psi_width=30.0)
+    change: dict = {}
+    if sensing:
+        rs = float(sc.control_radii.max()) + 4.0
+        change.update(sensing_radius=rs, u_max=(rs - float(sc.control_radii.max())) / (2 * np.sqrt(d) * sc.dt))
+    if bounded:
+        change["u_max"] = min(change.get("u_max", np.inf), 3.0)
+    traj = simulate(sc, Controller(method, p.replace(**change)))
+    assert np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
+    m = compute_metrics(traj)
+    assert m["collisions"] == 0, (m["min_separation"], sc.control_radii)
+
+
+def test_dt_and_sensing_are_checked_against_the_rates():
+    sc = builtin("head-on")
+    slow = Scenario(name="slow", starts=sc.starts, goals=sc.goals, radii=sc.radii, dt=5.0)
+    with pytest.raises(ScenarioError, match="alpha·dt <= 1"):
+        simulate(slow, Controller("adaptive"))
+    with pytest.raises(ScenarioError, match="set u_max <="):
+        simulate(sc, Controller("adaptive", preset("paper").replace(sensing_radius=6.0)))
+    with pytest.raises(ScenarioError, match="kappa_theta"):
+        simulate(Scenario(name="s", starts=sc.starts, goals=sc.goals, radii=sc.radii, dt=0.2), Controller())
+    with pytest.raises(ScenarioError, match="heading of agent 0 must be finite"):
+        Scenario(name="u", starts=sc.starts, goals=sc.goals, radii=sc.radii, dynamics="unicycle",
+                 headings=np.array([np.nan, 0.0]))
