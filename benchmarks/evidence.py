@@ -65,7 +65,7 @@ def run_one(job: tuple[str, str, str, int | None]) -> dict:
     _, name, n, scale, dyn, budget = next(c for c in CASES if c[0] == label)
     sc = builtin(name, n)
     if dyn is not None:
-        sc = dataclasses.replace(sc, dynamics=dyn)
+        sc = dataclasses.replace(sc, dynamics=dyn, headings=sc.headings if dyn == "unicycle" else None)
     sc = sc.perturbed(seed).scaled(scale) if scale != 1.0 else sc.perturbed(seed)
     traj = simulate(sc, Controller(method, preset(FORMULATIONS[formulation])), steps=budget, stop_when_settled=True)
     m = compute_metrics(traj)

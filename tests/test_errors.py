@@ -187,3 +187,18 @@ def test_cli_sizes_and_counts_are_checked(tmp_path, capsys, argv, words):
     for w in words:
         assert w in err, err
     assert not (tmp_path / "o").exists() and not any(p.name.startswith(".") for p in tmp_path.iterdir())
+
+
+def test_impossible_tasks_warn_and_bad_tasks_fail():
+    from deadlock_cbf import ImpossibleTaskWarning
+
+    starts, r = np.array([[0.0, 0.0], [8.0, 0.0]]), np.array([1.0, 1.0])
+    with pytest.warns(ImpossibleTaskWarning, match="agents 0 and 1 overlap at the goal"):
+        Scenario(name="x", starts=starts, goals=np.array([[4.0, 0.0], [4.5, 0.0]]), radii=r)
+    with pytest.warns(ImpossibleTaskWarning, match="overlaps obstacle 0 at the goal"):
+        Scenario(name="x", starts=starts, goals=np.array([[4.0, 0.0], [-4.0, 0.0]]), radii=r,
+                 obstacles_x=np.array([[4.0, 3.0]]), obstacles_r=np.array([2.5]))
+    with pytest.raises(ScenarioError, match="goal_tolerance must be finite"):
+        Scenario(name="x", starts=starts, goals=-starts, radii=r, goal_tolerance=float("inf"))
+    with pytest.raises(ScenarioError, match="headings only apply to unicycle"):
+        Scenario(name="x", starts=starts, goals=-starts, radii=r, headings=np.zeros(2))

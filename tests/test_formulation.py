@@ -125,7 +125,7 @@ def test_unicycle_obstacle_swap_in_metres():
 
 
 def test_obstacle_swap_with_single_integrators():
-    sc = dataclasses.replace(builtin("obstacle-swap"), dynamics="single_integrator")
+    sc = dataclasses.replace(builtin("obstacle-swap"), dynamics="single_integrator", headings=None)
     for method in RESOLVING:
         _, m = _run(sc, method)
         assert m["all_reached"] and m["collisions"] == 0

@@ -9,6 +9,7 @@ from .builtins import BUILTINS, builtin
 from .controller import METHODS, Command, CommandBatch, Controller
 from .errors import (
     DeadlockCBFError,
+    ImpossibleTaskWarning,
     InvalidInputError,
     InvalidParameterError,
     ScenarioError,
@@ -32,6 +33,7 @@ __all__ = [
     "CommandBatch",
     "Controller",
     "DeadlockCBFError",
+    "ImpossibleTaskWarning",
     "InvalidInputError",
     "InvalidParameterError",
     "Observation",

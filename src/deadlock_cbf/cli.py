@@ -11,6 +11,7 @@ import json
 import math
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 
 from . import __version__
@@ -157,8 +158,14 @@ def _reproduce(args: argparse.Namespace) -> None:
     print(f"wrote {args.out} (summary.md, summary.json, figures)")
 
 
+def _one_line_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                      file: object = None, line: str | None = None) -> None:
+    print(f"deadlock-cbf: warning: {message}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    warnings.showwarning = _one_line_warning
     try:
         if args.command == "list":
             _list()

@@ -12,6 +12,7 @@ __all__ = [
     "InvalidInputError",
     "ScenarioError",
     "SolverNotFoundError",
+    "ImpossibleTaskWarning",
 ]
 
 
@@ -33,3 +34,8 @@ class ScenarioError(DeadlockCBFError, ValueError):
 
 class SolverNotFoundError(DeadlockCBFError, ImportError):
     """The requested QP solver backend is unknown or its package is not installed."""
+
+
+class ImpossibleTaskWarning(UserWarning):
+    """A scenario is valid but cannot succeed (e.g. two goals closer than the two radii, a goal inside an obstacle):
+    it runs, safely, and some agents will not arrive."""

@@ -26,6 +26,7 @@ reproducible.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +37,7 @@ import yaml
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from .errors import ScenarioError
+from .errors import ImpossibleTaskWarning, ScenarioError
 from .params import Params, preset
 
 __all__ = ["Scenario", "load_scenario", "from_mapping", "DYNAMICS"]
@@ -127,8 +128,8 @@ class Scenario:
             raise ScenarioError(f"{self.name}: dt must be > 0 [s]. Got dt={self.dt}")
         if isinstance(self.steps, bool) or not isinstance(self.steps, (int, np.integer)) or self.steps < 1:
             raise ScenarioError(f"{self.name}: steps must be a positive integer. Got steps={self.steps!r}")
-        if self.goal_tolerance is not None and not self.goal_tolerance > 0:
-            raise ScenarioError(f"{self.name}: goal_tolerance must be > 0. Got {self.goal_tolerance}")
+        if self.goal_tolerance is not None and not (self.goal_tolerance > 0 and np.isfinite(self.goal_tolerance)):
+            raise ScenarioError(f"{self.name}: goal_tolerance must be finite and > 0. Got {self.goal_tolerance}")
         if self.dynamics not in DYNAMICS:
             raise ScenarioError(f"{self.name}: dynamics must be one of {DYNAMICS}. Got {self.dynamics!r}")
         if self.dynamics == "unicycle" and d != 2:
@@ -138,6 +139,9 @@ class Scenario:
                 f"{self.name}: unicycle_mapping must be one of {MAPPINGS}. Got {self.unicycle_mapping!r}")
         if not self.projection_distance > 0:
             raise ScenarioError(f"{self.name}: projection_distance must be > 0. Got {self.projection_distance}")
+        if self.headings is not None and self.dynamics != "unicycle":
+            raise ScenarioError(f"{self.name}: headings only apply to unicycle dynamics (dynamics: unicycle); "
+                                f"remove them or change the dynamics")
         if self.headings is not None and self.headings.shape != (n,):
             raise ScenarioError(f"{self.name}: headings must have one entry per agent ({n})")
         if self.headings is not None and not np.all(np.isfinite(self.headings)):
@@ -149,13 +153,18 @@ class Scenario:
             Params.from_mapping(self.params)
         except ValueError as exc:
             raise ScenarioError(f"{self.name}: params: {exc}") from None
-        self._check_overlap()
+        self._check_overlap(self.starts, "start")  # raises
+        found = self._check_overlap(self.goals, "goal")
+        if found:
+            warnings.warn(f"{self.name}: {found}, so not every agent can arrive (the run stays safe)",
+                          ImpossibleTaskWarning, stacklevel=3)
 
-    def _check_overlap(self) -> None:
-        """Overlapping discs at the start, found by the grid search: O(N·k) memory, not all pairs."""
+    def _check_overlap(self, points: Array, where: str) -> str:
+        """Overlapping discs at ``points`` (starts: an error; goals: returned), found by the grid search: O(N·k)
+        memory, not all pairs."""
         from .spatial import within_reach
 
-        rc, s = self.control_radii, np.ascontiguousarray(self.starts, dtype=float)
+        rc, s = self.control_radii, np.ascontiguousarray(points, dtype=float)
         for centres, radii, self_search in ((s, rc, True), (self.obstacles_x, self.obstacles_r, False)):
             if centres.shape[0] == 0 or (self_search and self.n_agents < 2):
                 continue
@@ -171,10 +180,14 @@ class Scenario:
                 i, j = int(i_idx[k]), int(j_idx[k])
                 if self_search:
                     i, j = min(i, j), max(i, j)
-                    raise ScenarioError(
-                        f"{self.name}: agents {i} and {j} overlap at the start (h < 0): distance "
-                        f"{np.linalg.norm(s[i] - s[j]):.6g} < r_i + r_j = {rc[i] + rc[j]:.6g}; move them apart")
-                raise ScenarioError(f"{self.name}: agent {i} overlaps obstacle {j} at the start (h < 0)")
+                    msg = (f"agents {i} and {j} overlap at the {where} (h < 0): distance "
+                           f"{np.linalg.norm(s[i] - s[j]):.6g} < r_i + r_j = {rc[i] + rc[j]:.6g}")
+                else:
+                    msg = f"agent {i} overlaps obstacle {j} at the {where} (h < 0)"
+                if where == "start":
+                    raise ScenarioError(f"{self.name}: {msg}; move them apart")
+                return msg
+        return ""
 
     def perturbed(self, seed: int | None) -> Scenario:
         """A seeded trial: random rotation of the configuration and a small jitter of each start."""
