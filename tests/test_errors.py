@@ -202,3 +202,34 @@ def test_impossible_tasks_warn_and_bad_tasks_fail():
         Scenario(name="x", starts=starts, goals=-starts, radii=r, goal_tolerance=float("inf"))
     with pytest.raises(ScenarioError, match="headings only apply to unicycle"):
         Scenario(name="x", starts=starts, goals=-starts, radii=r, headings=np.zeros(2))
+
+
+def test_python_api_garbage_is_refused():
+    from deadlock_cbf import simulate
+
+    with pytest.raises(ScenarioError, match="one radius per obstacle"):
+        Scenario(name="x", starts=[[0.0, 0.0]], goals=[[5.0, 0.0]], radii=[1.0], obstacles_x=[[9.0, 9.0]])
+    with pytest.raises(ScenarioError, match="one radius per obstacle"):
+        Scenario(name="x", starts=[[0.0, 0.0]], goals=[[5.0, 0.0]], radii=[1.0], obstacles_x=[[9.0, 9.0], [-9, 9]],
+                 obstacles_r=[1.0])
+    sc = Scenario(name="lists", starts=[[0.0, 0.0], [9.0, 0.0]], goals=[[9.0, 0.0], [0.0, 0.0]], radii=[1.0, 1.0])
+    assert sc.starts.dtype == float and sc.obstacles_x.shape == (0, 2)
+    for steps in (-5, 2.5, 0, True):
+        with pytest.raises(ScenarioError, match="steps must be a positive integer"):
+            simulate(sc, Controller("adaptive"), steps=steps)
+    with pytest.raises(ScenarioError, match="seed must be a non-negative integer"):
+        sc.perturbed(-1)
+    with pytest.raises(InvalidInputError, match="Q must be a rotation"):
+        _obs(Q=[[1.0, 0.0], [0.0, 2.0]])
+    with pytest.raises(InvalidInputError, match="Q must be a rotation"):
+        _obs(Q=[[1.0, 0.0], [0.0, -1.0]])  # a reflection
+    assert _obs(neighbor_x=[], neighbor_radius=[]).neighbor_x.shape == (0, 2)
+    with pytest.raises(InvalidParameterError, match="unknown preset"):
+        preset([])  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameterError, match="beyond"):
+        Params(gamma=1e300)
+    with pytest.raises(InvalidInputError, match="beyond"):
+        _obs(x=[1e300, 0.0])
+    ctl = Controller("adaptive")
+    with pytest.raises(InvalidParameterError, match="params must be a deadlock_cbf.Params"):
+        ctl.params = {"gamma": 2.0}  # type: ignore[assignment]

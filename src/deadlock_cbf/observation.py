@@ -52,10 +52,14 @@ def as_array(name: str, value: ArrayLike, shape: tuple[int | None, ...]) -> Arra
     return arr
 
 
+#: coordinates, radii and velocities beyond this magnitude lose all precision in h = ‖x_i − x_j‖² − (r_i + r_j)²
+MAX_MAGNITUDE = 1e12
+
+
 @njit(cache=True)
 def _all_finite(flat: Array) -> bool:
     for v in flat:
-        if not np.isfinite(v):
+        if not abs(v) <= MAX_MAGNITUDE:  # also false for NaN
             return False
     return True
 
@@ -69,11 +73,33 @@ def _all_positive(flat: Array) -> bool:
 
 
 def check_finite(name: str, arr: Array) -> None:
-    """Raise :class:`InvalidInputError` naming the first non-finite entry of ``arr``."""
+    """Raise :class:`InvalidInputError` naming the first non-finite (or absurdly large) entry of ``arr``."""
     if _all_finite(arr.reshape(-1)):  # the common case, compiled: NumPy's reductions cost µs on tiny arrays
         return
-    idx = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+    idx = tuple(int(i) for i in np.argwhere(~(np.abs(arr) <= MAX_MAGNITUDE))[0])
+    if np.isfinite(arr[idx]):
+        raise InvalidInputError(f"{name}[{idx}] = {arr[idx]!r} is beyond ±{MAX_MAGNITUDE:g}, where the barrier loses "
+                                f"all precision; rescale the scenario's lengths")
     raise InvalidInputError(f"{name} must be finite. Got {name}[{idx}] = {arr[idx]!r}")
+
+
+def _empty(value: object) -> bool:
+    """None, or an empty list/array: no neighbours (or obstacles)."""
+    return value is None or (isinstance(value, (list, tuple, np.ndarray)) and len(value) == 0)
+
+
+@njit(cache=True)
+def _is_rotation(Q: Array) -> bool:
+    """QᵀQ = I and det Q = +1 to 1e-6."""
+    d = Q.shape[0]
+    for a in range(d):
+        for b in range(d):
+            s = 0.0
+            for c in range(d):
+                s += Q[c, a] * Q[c, b]
+            if abs(s - (1.0 if a == b else 0.0)) > 1e-6:
+                return False
+    return np.linalg.det(Q) > 0.0
 
 
 def _check_radius(name: str, r: Array) -> None:
@@ -127,9 +153,13 @@ class Observation:
         Q = np.asarray(self.Q, dtype=float)
         if Q.ndim == 0 and d == 2:
             Q = rot2(float(Q))
-        set_(self, "Q", as_array("Q", Q, (d, d)))
+        Q = as_array("Q", Q, (d, d))
+        if not _is_rotation(Q):
+            raise InvalidInputError(f"Q must be a rotation (QᵀQ = I, det Q = 1); in 2D pass the angle θ instead. "
+                                    f"Got Q = {Q.tolist()}")
+        set_(self, "Q", Q)
         set_(self, "u_last", np.zeros(d) if self.u_last is None else as_array("u_last", self.u_last, (d,)))
-        nx = np.zeros((0, d)) if self.neighbor_x is None else as_array("neighbor_x", self.neighbor_x, (None, d))
+        nx = np.zeros((0, d)) if _empty(self.neighbor_x) else as_array("neighbor_x", self.neighbor_x, (None, d))
         k = nx.shape[0]
         set_(self, "neighbor_x", nx)
         nr = as_array("neighbor_radius", [] if self.neighbor_radius is None else self.neighbor_radius, (k,))
@@ -139,7 +169,7 @@ class Observation:
         set_(self, "neighbor_u", nu)
         if self.neighbor_risk is not None:
             set_(self, "neighbor_risk", as_array("neighbor_risk", self.neighbor_risk, (k,)))
-        ox = np.zeros((0, d)) if self.obstacle_x is None else as_array("obstacle_x", self.obstacle_x, (None, d))
+        ox = np.zeros((0, d)) if _empty(self.obstacle_x) else as_array("obstacle_x", self.obstacle_x, (None, d))
         set_(self, "obstacle_x", ox)
         orad = as_array("obstacle_radius", [] if self.obstacle_radius is None else self.obstacle_radius,
                         (ox.shape[0],))

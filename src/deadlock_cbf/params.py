@@ -195,6 +195,8 @@ def _as_float(name: str, value: Any) -> float:
     value = float(value)
     if not math.isfinite(value):
         raise InvalidParameterError(f"{name} must be finite. Got: {name}={value!r}")
+    if abs(value) > 1e12:
+        raise InvalidParameterError(f"{name} = {value!r} is beyond ±1e12, where the QP loses all precision; rescale")
     return value
 
 
@@ -227,6 +229,8 @@ DEFAULT_PRESET = "roundabout"
 def preset(name: str) -> Params:
     """The named parameter preset: ``"paper"`` (the paper as written) or ``"roundabout"`` (the default)."""
     try:
+        if not isinstance(name, str):
+            raise KeyError(name)
         return PRESETS[name]
     except KeyError:
         raise InvalidParameterError(f"unknown preset {name!r}; choose one of {sorted(PRESETS)}") from None

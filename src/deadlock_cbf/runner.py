@@ -54,9 +54,15 @@ def parse_set(items: list[str] | None) -> dict[str, Any]:
             raise InvalidParameterError(f"--set expects NAME=VALUE. Got: {item!r}")
         name, _, raw = item.partition("=")
         try:
-            out[name.strip()] = yaml.safe_load(raw)
+            value = yaml.safe_load(raw)
         except yaml.YAMLError:
             raise InvalidParameterError(f"--set {name}: cannot parse the value {raw!r}") from None
+        if isinstance(value, str):  # YAML 1.1 reads 1e-3 as a string; on the command line it is a number
+            try:
+                value = float(value)
+            except ValueError:
+                pass
+        out[name.strip()] = value
     return out
 
 

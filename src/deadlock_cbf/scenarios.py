@@ -84,6 +84,17 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self) -> None:
+        for name in ("starts", "goals", "radii", "obstacles_x", "obstacles_r", "headings"):  # lists are welcome
+            value = getattr(self, name)
+            if value is None:
+                continue
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise ScenarioError(f"{self.name}: {name} must be numbers. Got {value!r}") from None
+            if name == "obstacles_x" and arr.size == 0:
+                arr = arr.reshape(0, self.starts.shape[1] if self.starts.ndim == 2 else 2)
+            object.__setattr__(self, name, arr)
         self.validate()
 
     @property
@@ -120,8 +131,11 @@ class Scenario:
         if np.any(r <= 0):
             i = int(np.argmax(r <= 0))
             raise ScenarioError(f"{self.name}: agent {i} radius must be > 0. Got radius={r[i]}")
-        if self.obstacles_x.shape[0] and self.obstacles_x.shape[1:] != (d,):
-            raise ScenarioError(f"{self.name}: obstacle centres must have {d} coordinates")
+        if self.obstacles_x.ndim != 2 or (self.obstacles_x.shape[0] and self.obstacles_x.shape[1] != d):
+            raise ScenarioError(f"{self.name}: obstacle centres must be (M, {d}). Got shape {self.obstacles_x.shape}")
+        if self.obstacles_r.shape != (self.obstacles_x.shape[0],):
+            raise ScenarioError(f"{self.name}: give one radius per obstacle centre: {self.obstacles_x.shape[0]} centres, "
+                                f"radii of shape {self.obstacles_r.shape}")
         if np.any(self.obstacles_r <= 0):
             raise ScenarioError(f"{self.name}: obstacle radii must be > 0. Got {self.obstacles_r.tolist()}")
         if not (self.dt > 0 and np.isfinite(self.dt)):
