@@ -159,7 +159,7 @@ class Observation:
                                     f"Got Q = {Q.tolist()}")
         set_(self, "Q", Q)
         set_(self, "u_last", np.zeros(d) if self.u_last is None else as_array("u_last", self.u_last, (d,)))
-        nx = np.zeros((0, d)) if _empty(self.neighbor_x) else as_array("neighbor_x", self.neighbor_x, (None, d))
+        nx = np.zeros((0, d)) if _empty(self.neighbor_x) else as_array("neighbor_x", self.neighbor_x, (None, d))  # type: ignore[arg-type]
         k = nx.shape[0]
         set_(self, "neighbor_x", nx)
         nr = as_array("neighbor_radius", [] if self.neighbor_radius is None else self.neighbor_radius, (k,))
@@ -169,7 +169,7 @@ class Observation:
         set_(self, "neighbor_u", nu)
         if self.neighbor_risk is not None:
             set_(self, "neighbor_risk", as_array("neighbor_risk", self.neighbor_risk, (k,)))
-        ox = np.zeros((0, d)) if _empty(self.obstacle_x) else as_array("obstacle_x", self.obstacle_x, (None, d))
+        ox = np.zeros((0, d)) if _empty(self.obstacle_x) else as_array("obstacle_x", self.obstacle_x, (None, d))  # type: ignore[arg-type]
         set_(self, "obstacle_x", ox)
         orad = as_array("obstacle_radius", [] if self.obstacle_radius is None else self.obstacle_radius,
                         (ox.shape[0],))

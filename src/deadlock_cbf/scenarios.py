@@ -134,8 +134,8 @@ class Scenario:
         if self.obstacles_x.ndim != 2 or (self.obstacles_x.shape[0] and self.obstacles_x.shape[1] != d):
             raise ScenarioError(f"{self.name}: obstacle centres must be (M, {d}). Got shape {self.obstacles_x.shape}")
         if self.obstacles_r.shape != (self.obstacles_x.shape[0],):
-            raise ScenarioError(f"{self.name}: give one radius per obstacle centre: {self.obstacles_x.shape[0]} centres, "
-                                f"radii of shape {self.obstacles_r.shape}")
+            raise ScenarioError(f"{self.name}: give one radius per obstacle centre: {self.obstacles_x.shape[0]} "
+                                f"centres, radii of shape {self.obstacles_r.shape}")
         if np.any(self.obstacles_r <= 0):
             raise ScenarioError(f"{self.name}: obstacle radii must be > 0. Got {self.obstacles_r.tolist()}")
         if not (self.dt > 0 and np.isfinite(self.dt)):
