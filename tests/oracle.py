@@ -65,7 +65,8 @@ def collinearity(clf, grad_h, hess_h):
 
 
 def others_u(obs):
-    return np.where(obs.other_static[..., None], 0.0, obs.other_u)
+    """The others' broadcast velocities (obstacles: their own, zero when static)."""
+    return obs.other_u
 
 
 def weights(p, obs, risk):
@@ -79,8 +80,8 @@ def weights(p, obs, risk):
     return np.where(obs.other_static, 1.0, w)
 
 
-def assemble(p, clf, h, grad_h, aux, zeta, weight, mask, aux_mask, n_extra=0, omega_nom=None, q_scale=None,
-             extra=None):
+def assemble(p, clf, h, grad_h, aux, zeta, weight, mask, aux_mask, static, u_other, n_extra=0, omega_nom=None,
+             q_scale=None, extra=None):
     """Eq. 20a–c, bounds and extras; cost ‖u‖² + q s‖ω − ω_nom‖² + pδ²."""
     n, d = clf.grad_V.shape
     k = clf.dVq_domega.shape[1]
@@ -95,7 +96,7 @@ def assemble(p, clf, h, grad_h, aux, zeta, weight, mask, aux_mask, n_extra=0, om
     b[:, 0] = -p.gamma * ((1.0 - zeta) * clf.V + zeta * clf.Vq)
     present[:, 0] = True
     A[:, lay.cbf, :d] = -grad_h
-    b[:, lay.cbf] = weight * p.alpha * h
+    b[:, lay.cbf] = weight * p.alpha * h - np.where(static, np.einsum("nkd,nkd->nk", grad_h, u_other), 0.0)
     present[:, lay.cbf] = mask
     if aux is not None:
         h_D, gx, gw = aux
@@ -150,7 +151,7 @@ def paper_build(p: Params, method: str, obs):
         degenerate = (aux_mask & (D <= D_TOL * scale)).any(axis=1)
     else:
         clf = clf._replace(dVq_domega=np.zeros_like(clf.dVq_domega))
-    qp = assemble(p, clf, h, gh, aux, zeta, weights(p, obs, risk), obs.mask, aux_mask)
+    qp = assemble(p, clf, h, gh, aux, zeta, weights(p, obs, risk), obs.mask, aux_mask, obs.other_static, obs.other_u)
     qp.zeta, qp.risk, qp.degenerate = zeta, risk, degenerate
     return qp
 
@@ -228,7 +229,8 @@ def roundabout_build(p: Params, method: str, obs):
                                  axis=1), np.repeat(u_cap[:, None], 2 * d, axis=1)], axis=1)
     omega_nom = np.zeros((n, k))
     omega_nom[:, 0] = p.k_theta * (zeta * cap - theta)
-    qp = assemble(p, c, h, gh, None, zeta, weights(p, obs, risk), obs.mask, None, n_extra=4 + 2 * d,
+    qp = assemble(p, c, h, gh, None, zeta, weights(p, obs, risk), obs.mask, None, obs.other_static, obs.other_u,
+                  n_extra=4 + 2 * d,
                   omega_nom=omega_nom, q_scale=obs.radius**2, extra=(A, b))
     qp.zeta, qp.risk, qp.degenerate = zeta, risk, np.zeros(n, dtype=bool)
     qp.axis = np.zeros((n, 3)) if axis is None else axis

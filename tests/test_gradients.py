@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from deadlock_cbf.equations.barrier import barrier_rate, distance_barrier
+from deadlock_cbf.equations.barrier import barrier_rate, distance_barrier, other_rate
 from deadlock_cbf.equations.clf import goal_clf, rotated_clf
 from deadlock_cbf.equations.collinearity import aux_gradient, collinearity, psi
 from deadlock_cbf.equations.so import o_column
@@ -84,8 +84,9 @@ def test_barrier_gradient_and_rate(d, seed):
     ui, uj = rng.normal(size=d), rng.normal(size=d)
     hdot = (distance_barrier(x + EPS * ui, other + EPS * uj, rsum, np.empty(d))
             - distance_barrier(x - EPS * ui, other - EPS * uj, rsum, np.empty(d))) / (2 * EPS)
-    _close(barrier_rate(grad, ui, uj, False), hdot)
-    _close(barrier_rate(grad, ui, uj, True), grad @ ui)
+    _close(barrier_rate(grad, ui, uj), hdot)
+    _close(barrier_rate(grad, ui, np.zeros(d)), grad @ ui)  # a static obstacle
+    assert other_rate(grad, uj, True) == pytest.approx(grad @ uj) and other_rate(grad, uj, False) == 0.0
 
 
 def _aux(x, other, g, Q, c, rsum, eps, width):

@@ -44,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--seed", type=int, default=None,
                     help="seeded trial: random rotation + small start jitter (default: exact scenario)")
     rp.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
+    rp.add_argument("--fault", action="append", metavar="NAME=VALUE",
+                    help="a fault of the run (repeatable): sensing_noise, delay, loss, stale_after, dropout, "
+                         "noncooperative, noncooperative_speed, seed; see deadlock_cbf.faults")
     rp.add_argument("--solver", default="numba", help="QP backend: numba (default, batched), daqp, quadprog, clarabel")
     rp.add_argument("--out", required=True, help="output folder (created; must be empty unless --overwrite)")
     rp.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
@@ -126,12 +129,13 @@ def _params(name: str, markdown: bool) -> None:
 
 
 def _run(args: argparse.Namespace) -> None:
-    from .runner import output_dir, parse_set, resolve_params, resolve_scenario, run, write_run
+    from .runner import output_dir, parse_faults, parse_set, resolve_params, resolve_scenario, run, write_run
 
     scenario = resolve_scenario(args.scenario, args.agents, args.seed)
     params, preset_name = resolve_params(scenario, args.preset, parse_set(args.set))
     with output_dir(args.out, args.overwrite) as tmp:
-        traj = run(scenario, args.method, params, steps=args.steps, solver=args.solver)
+        traj = run(scenario, args.method, params, steps=args.steps, solver=args.solver,
+                   faults=parse_faults(args.fault))
         metrics = write_run(traj, tmp, {"preset": preset_name, "seed": args.seed, "solver": args.solver},
                             plot=args.plot, animate=args.animate)
     keys = ("all_reached", "mean_final_distance", "min_separation", "collisions", "deadlocked", "fallbacks",

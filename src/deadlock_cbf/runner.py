@@ -20,6 +20,7 @@ import yaml
 from .builtins import BUILTINS, builtin
 from .controller import Controller
 from .errors import DeadlockCBFError, InvalidParameterError
+from .faults import Faults
 from .metrics import compute_metrics
 from .outputs import output_dir
 from .params import DEFAULT_PRESET, Params, preset
@@ -44,6 +45,20 @@ def resolve_scenario(name_or_path: str, agents: int | None = None, seed: int | N
             )
         sc = load_scenario(name_or_path)
     return sc.perturbed(seed)
+
+
+def parse_faults(items: list[str] | None) -> dict[str, Any]:
+    """``["loss=0.2", "dropout={1: 100}"]`` -> a ``faults:`` mapping (values parsed as YAML)."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        name, eq, raw = item.partition("=")
+        if not eq:
+            raise DeadlockCBFError(f"--fault expects NAME=VALUE (e.g. loss=0.2). Got: {item!r}")
+        try:
+            out[name.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise DeadlockCBFError(f"--fault {name}: cannot parse the value {raw!r}") from None
+    return out
 
 
 def parse_set(items: list[str] | None) -> dict[str, Any]:
@@ -74,12 +89,15 @@ def resolve_params(scenario: Scenario, preset_name: str | None, overrides: Mappi
 
 
 def run(
-    scenario: Scenario, method: str, params: Params, steps: int | None = None, solver: str = "numba"
+    scenario: Scenario, method: str, params: Params, steps: int | None = None, solver: str = "numba",
+    faults: Mapping[str, Any] | None = None,
 ) -> Trajectory:
-    """Simulate ``scenario`` with ``method`` and ``params``."""
+    """Simulate ``scenario`` with ``method`` and ``params``; ``faults`` (``--fault``) on top of the scenario's."""
     if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
         raise DeadlockCBFError(f"--steps must be a positive integer. Got {steps!r}")
-    return simulate(scenario, Controller(method, params, solver=solver), steps=steps)
+    spec = {**scenario.faults, **(faults or {})}
+    return simulate(scenario, Controller(method, params, solver=solver), steps=steps,
+                    faults=Faults.from_mapping(spec) if spec else None)
 
 
 def write_run(traj: Trajectory, out: Path, meta: Mapping[str, Any], plot: bool = False,

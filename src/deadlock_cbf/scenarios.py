@@ -45,7 +45,7 @@ __all__ = ["Scenario", "load_scenario", "from_mapping", "DYNAMICS"]
 Array = NDArray[np.float64]
 DYNAMICS = ("single_integrator", "unicycle")
 _TOP_KEYS = {"name", "description", "dt", "steps", "goal_tolerance", "dynamics", "projection_distance",
-             "unicycle_mapping", "agents", "obstacles", "params", "preset"}
+             "unicycle_mapping", "agents", "obstacles", "params", "preset", "faults"}
 MAPPINGS = ("exact", "paper")
 _AGENT_KEYS = {"start", "goal", "radius", "heading"}
 _OBSTACLE_KEYS = {"center", "radius"}
@@ -82,6 +82,7 @@ class Scenario:
     params: Mapping[str, Any] = field(default_factory=dict)
     preset: str | None = None
     description: str = ""
+    faults: Mapping[str, Any] = field(default_factory=dict)  #: the fault model (:class:`deadlock_cbf.faults.Faults`)
 
     def __post_init__(self) -> None:
         for name in ("starts", "goals", "radii", "obstacles_x", "obstacles_r", "headings"):  # lists are welcome
@@ -163,6 +164,10 @@ class Scenario:
             raise ScenarioError(f"{self.name}: heading of agent {i} must be finite. Got {self.headings[i]!r}")
         if self.preset is not None:
             preset(self.preset)
+        if self.faults:
+            from .faults import Faults
+
+            Faults.from_mapping(self.faults)
         try:
             Params.from_mapping(self.params)
         except ValueError as exc:
@@ -266,6 +271,8 @@ class Scenario:
                     a["heading"] = float(h)
         if self.preset is not None:
             out["preset"] = self.preset
+        if self.faults:
+            out["faults"] = dict(self.faults)
         if self.description:
             out["description"] = self.description
         return out
@@ -354,8 +361,16 @@ def from_mapping(data: Any, source: str = "scenario") -> Scenario:
         unicycle_mapping=str(data.get("unicycle_mapping", "exact")),
         headings=np.array(headings) if headings else None, params=dict(params),
         preset=None if data.get("preset") is None else str(data["preset"]),
-        description=str(data.get("description", "")),
+        description=str(data.get("description", "")), faults=_faults(source, data.get("faults")),
     )
+
+
+def _faults(source: str, value: Any) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ScenarioError(f"{source}: 'faults' must be a mapping (sensing_noise, delay, loss, ...)")
+    return dict(value)
 
 
 #: the largest scenario file read (a scenario of 100 000 agents is ≈ 10 MB of YAML)

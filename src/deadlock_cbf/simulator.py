@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from .controller import CommandBatch, Controller
 from .errors import ScenarioError
+from .faults import Channel, Faults
 from .params import Params
 from .rotation import initial_rotation
 from .scenarios import Scenario
@@ -122,18 +123,28 @@ def step(scenario: Scenario, state: SimState, controller: Controller) -> tuple[S
     return advance(World.of([scenario]), state, controller)
 
 
-def advance(world: World, state: SimState, controller: Controller) -> tuple[SimState, CommandBatch]:
-    """Advance all agents of ``world`` by one step of ``world.dt``; returns the new state and the commands."""
+def advance(world: World, state: SimState, controller: Controller, channel: Channel | None = None,
+            step: int = 0) -> tuple[SimState, CommandBatch]:
+    """Advance all agents of ``world`` by one step of ``world.dt``; returns the new state and the commands.
+
+    With a fault ``channel`` (:mod:`deadlock_cbf.faults`), what agents sense and receive and the commands applied
+    go through it; ``step`` is the step's index.
+    """
     p = controller.params
     radii = world.radii
     nb, ob = sensed(state.x, radii, p.sensing_radius, world.obstacles_x, world.obstacles_r, world.groups,
                     world.obstacle_groups)
     args = (state.x, world.goals, radii, state.Q, state.u_last, nb, ob, world.obstacles_x, world.obstacles_r)
     obs = gather(*args)
-    if p.responsibility == "risk":  # each agent broadcasts its own risk, then every agent uses its neighbours'
+    if channel is not None:
+        channel.receive(step)
+        obs = channel.observe(obs, nb, channel.applied)
+    elif p.responsibility == "risk":  # each agent broadcasts its own risk, then every agent uses its neighbours'
         obs = gather(*args, risk=controller.risk(obs))
     cmd = controller.command_batch(obs, validate=False)
     dt = world.dt
+    if channel is not None:
+        cmd.u = channel.override(cmd.u, state.x, world.goals, step, dt)
     Q = controller.next_rotation(state.Q, cmd, dt)
     theta = None
     if state.theta is not None:  # unwrapped angle: θ + the signed change of angle of Q
@@ -151,6 +162,8 @@ def advance(world: World, state: SimState, controller: Controller) -> tuple[SimS
     else:
         x = state.x + dt * cmd.u
     u_broadcast = controller.broadcast_velocity(state.u_last, cmd.u, dt)
+    if channel is not None:
+        channel.send(u_broadcast, cmd.risk)
     return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=u_broadcast, pose=pose), cmd
 
 
@@ -218,6 +231,7 @@ class Trajectory:
     pose: Array | None  #: (K+1, N, 3) unicycles
     vw: Array | None  #: (K, N, 2) unicycle (v, ω) commands
     wall_time_s: float
+    faults: dict[str, Any] | None = None  #: the fault model of the run (:class:`deadlock_cbf.faults.Faults`)
 
     @property
     def steps(self) -> int:
@@ -263,14 +277,17 @@ def simulate(
     steps: int | None = None,
     progress: Callable[[int], None] | None = None,
     stop_when_settled: bool = False,
+    faults: Faults | None = None,
 ) -> Trajectory:
     """Run ``scenario`` for ``steps`` (default ``scenario.steps``) with ``controller`` and record everything.
 
     With ``stop_when_settled`` the run ends early once every agent is within the goal tolerance, or once no agent
     has moved more than 0.1 % of its radius over the last 100 steps (frozen); the record is then shorter.
+    ``faults``: sensing noise, late or lost broadcasts, dropouts, non-cooperative agents (:mod:`deadlock_cbf.faults`).
     """
     settled = (lambda xs, k: _settled(scenario, xs, k)) if stop_when_settled else None
-    return _record([scenario], controller, scenario.steps if steps is None else steps, progress, settled)[0]
+    return _record([scenario], controller, scenario.steps if steps is None else steps, progress, settled,
+                   faults)[0]
 
 
 def simulate_many(
@@ -353,7 +370,7 @@ def check_step_safety(scenario: Scenario, params: Params) -> None:
 
 
 def _record(scenarios: list[Scenario], controller: Controller, k: int, progress: Callable[[int], None] | None,
-            settled: Callable[[Array, int], bool] | None) -> list[Trajectory]:
+            settled: Callable[[Array, int], bool] | None, faults: Faults | None = None) -> list[Trajectory]:
     k = check_run_size(sum(sc.n_agents for sc in scenarios), scenarios[0].dim, k,
                        controller.params.sensing_radius)
     for sc in scenarios:
@@ -379,11 +396,12 @@ def _record(scenarios: list[Scenario], controller: Controller, k: int, progress:
         th[0] = state.theta
     if pose is not None and state.pose is not None:
         pose[0] = state.pose
+    channel = Channel(faults, n, d) if faults is not None and faults.active else None
     start = time.perf_counter()
     for i in range(k):
         prev = state
         ub[i] = state.u_last
-        state, cmd = advance(world, state, controller)
+        state, cmd = advance(world, state, controller, channel, i)
         xs[i + 1], Qs[i + 1], us[i], om[i] = state.x, state.Q, cmd.u, cmd.omega
         delta[i], zeta[i], risk[i], fb[i] = cmd.delta, cmd.zeta, cmd.risk, cmd.fallback
         if th is not None and state.theta is not None:
@@ -411,5 +429,6 @@ def _record(scenarios: list[Scenario], controller: Controller, k: int, progress:
             omega=own(om[:k, g]), delta=own(delta[:k, g]), zeta=own(zeta[:k, g]), risk=own(risk[:k, g]),
             fallback=own(fb[:k, g]), pose=None if pose is None else own(pose[: k + 1, g]),
             vw=None if vw is None else own(vw[:k, g]), wall_time_s=wall * sc.n_agents / n,
+            faults=None if faults is None else faults.to_dict(),
         ))
     return out

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-__all__ = ["distance_barrier", "barrier_rate", "pair_barrier", "register_barrier"]
+__all__ = ["distance_barrier", "barrier_rate", "other_rate", "pair_barrier", "register_barrier"]
 
 
 @njit(cache=True, inline="always")
@@ -29,11 +29,26 @@ def distance_barrier(xi: np.ndarray, xj: np.ndarray, rsum: float, grad: np.ndarr
 
 
 @njit(cache=True, inline="always")
-def barrier_rate(grad: np.ndarray, ui: np.ndarray, uj: np.ndarray, static: bool) -> float:
+def barrier_rate(grad: np.ndarray, ui: np.ndarray, uj: np.ndarray) -> float:
     """ḣ_ij = ∇_{x_i}h_ijᵀ(u_i − u_j) for single integrators (u_j = 0 for a static obstacle) (Eq. 17)."""
     s = 0.0
     for a in range(grad.shape[0]):
-        s += grad[a] * (ui[a] - (0.0 if static else uj[a]))
+        s += grad[a] * (ui[a] - uj[a])
+    return s
+
+
+@njit(cache=True, inline="always")
+def other_rate(grad: np.ndarray, uj: np.ndarray, static: bool) -> float:
+    """∇_{x_i}h_ijᵀ u_j for an obstacle (static or moving, W = 1), 0 for a cooperating neighbour.
+
+    A cooperating neighbour takes its own share of the CBF (Lemma 2); an obstacle does not, so agent i's row
+    carries the whole rate: ∇hᵀ(u_i − u_j) ≥ −α h  ⇔  −∇hᵀu_i ≤ α h − ∇hᵀu_j.
+    """
+    if not static:
+        return 0.0
+    s = 0.0
+    for a in range(grad.shape[0]):
+        s += grad[a] * uj[a]
     return s
 
 

@@ -2,7 +2,7 @@
 
     min  ‖u‖² + q s (‖ω − ω_nom‖²) + pδ²  = ½ zᵀ diag(H) z + fᵀz + const     (Eq. 20; s a formulation's scale)
     (1−ζ)(∇Vᵀu + γV) + ζ(∇ₓV_qᵀu + (∂V_q/∂ω)ᵀω + γV_q) ≤ δ                  (Eq. 20a; Eq. 7 with ζ = 0)
-    −∇_{x_i}h_ijᵀ u ≤ W_i α h_ij                                              (Eq. 20b)
+    −∇_{x_i}h_ijᵀ u ≤ W_i α h_ij  (− ∇h_ijᵀu_j for a moving obstacle, W_i = 1)    (Eq. 20b)
     −∇ₓh_Dᵀ u − (∂h_D/∂ω)ᵀ ω ≤ β h_D                                          (Eq. 20c, ζ divided out)
 
 A row is written as A[r] z ≤ b[r]; ``present[r]`` says whether it is in the QP (absent rows are masked, never
@@ -44,11 +44,12 @@ def clf_row(A: np.ndarray, x: np.ndarray, goal: np.ndarray, V: float, a: np.ndar
 
 
 @njit(cache=True, inline="always")
-def cbf_row(A: np.ndarray, grad_h: np.ndarray, h: float, weight: float, alpha: float) -> float:
-    """Eq. 20b into row A (n,) (−∇hᵀu ≤ W α h); returns the bound."""
+def cbf_row(A: np.ndarray, grad_h: np.ndarray, h: float, weight: float, alpha: float, rate: float) -> float:
+    """Eq. 20b into row A (n,) (−∇hᵀu ≤ W α h − ∇hᵀu_j, the last term only for a moving obstacle, see
+    :func:`deadlock_cbf.equations.barrier.other_rate`); returns the bound."""
     for c in range(grad_h.shape[0]):
         A[c] = -grad_h[c]
-    return weight * alpha * h
+    return weight * alpha * h - rate
 
 
 @njit(cache=True, inline="always")

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from .. import kernel
-from ..equations.barrier import barrier_rate, pair_barrier
+from ..equations.barrier import barrier_rate, other_rate, pair_barrier
 from ..equations.clf import goal_clf, rotated_clf
 from ..equations.collinearity import DEGENERATE_SIN2, aux_gradient, collinearity, psi
 from ..equations.risk import indicator, responsibility, risk_term
@@ -56,14 +56,14 @@ class PaperGains(NamedTuple):
 def _barriers(g, obs, i, hs, grads):
     """h_ij into hs (K,), ∇h_ij into grads (K, d); returns (R_i of Eq. 17, number sensed)."""
     xi, ri, ui = obs.x[i], obs.radius[i], obs.u_last[i]
-    ox, orad, ou, static, mask = obs.other_x[i], obs.other_radius[i], obs.other_u[i], obs.other_static[i], obs.mask[i]
+    ox, orad, ou, mask = obs.other_x[i], obs.other_radius[i], obs.other_u[i], obs.mask[i]
     total = 0.0
     count = 0
     for j in range(ox.shape[0]):
         hs[j] = pair_barrier(g, xi, ox[j], ri + orad[j], grads[j])
         if mask[j]:
             count += 1
-            total += risk_term(barrier_rate(grads[j], ui, ou[j], static[j]), hs[j], g.alpha)
+            total += risk_term(barrier_rate(grads[j], ui, ou[j]), hs[j], g.alpha)
     return g.phi + total / max(count, 1), count
 
 
@@ -104,7 +104,8 @@ def rows(g, obs, i, qp):
         if not mask[j]:
             continue
         w = responsibility(R, orisk[j], static[j], g.by_risk)
-        b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, g.alpha)
+        rate = other_rate(grads[j], obs.other_u[i, j], static[j])
+        b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, g.alpha, rate)
         present[1 + j] = True
         if g.method == 0 or zeta < g.zeta_min:
             continue

@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit
 
 from .. import kernel
-from ..equations.barrier import barrier_rate, pair_barrier
+from ..equations.barrier import barrier_rate, other_rate, pair_barrier
 from ..equations.clf import goal_clf, rotated_clf
 from ..equations.risk import indicator, responsibility, risk_term
 from ..equations.rows import box_rows, cbf_row, cleared, clf_row, cost
@@ -102,7 +102,7 @@ def _neighbors(g, obs, i, hs, grads, centroid):
         if not obs.mask[i, j]:
             continue
         count += 1
-        hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j], obs.other_static[i, j])
+        hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j])
         worst = max(worst, risk_term(hdot, hs[j], g.alpha) / (rsum * rsum))
         w = np.exp(-max(hs[j] / (rsum * rsum), 0.0))
         wmax = max(wmax, w)
@@ -161,8 +161,10 @@ def rows(g, obs, i, qp):
     present[0] = True
     for j in range(K):
         if obs.mask[i, j]:
-            w = responsibility(R, obs.other_risk[i, j], obs.other_static[i, j], g.by_risk)
-            b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, g.alpha)
+            static = obs.other_static[i, j]
+            w = responsibility(R, obs.other_risk[i, j], static, g.by_risk)
+            rate = other_rate(grads[j], obs.other_u[i, j], static)
+            b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, g.alpha, rate)
             present[1 + j] = True
     r = 1 + 2 * K
     if g.u_max > 0.0:
