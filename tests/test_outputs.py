@@ -84,3 +84,23 @@ def test_broken_pipe_exits_cleanly(tmp_path):
     cmd = [sys.executable, "-m", "deadlock_cbf.cli", *RUN, "--out", str(tmp_path / "run")]
     proc = subprocess.run(f"{' '.join(cmd)} | head -c 5", shell=True, capture_output=True, text=True, timeout=300)
     assert "Broken pipe" not in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_sigterm_leaves_nothing(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "deadlock_cbf.cli", "run", "circle-swap", "--agents", "30", "--steps", "20000",
+           "--method", "adaptive", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not any(p.name.startswith(".run.tmp") for p in tmp_path.iterdir()):
+            time.sleep(0.1)  # until the run has started writing into its temporary folder
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130 and "interrupted" in err
+    assert list(tmp_path.iterdir()) == []
