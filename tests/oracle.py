@@ -262,4 +262,20 @@ def commands(p: Params, method: str, obs):
     if p.formulation == "roundabout" and d == 3:
         rate = np.where(fb, p.omega_c if method != "clf-cbf" else 0.0, om[:, 0])
         om = rate[:, None] * qp.axis
+    if p.formulation == "roundabout":  # least violation: min ‖u‖² + M σ², −n̂ᵀu ≤ b/‖a‖ + σ, σ ≥ 0, bounds hard
+        import daqp
+
+        lay = qp.layout
+        for i in np.flatnonzero(sol.status == 1):
+            rows = np.flatnonzero(qp.present[i, lay.cbf]) + lay.cbf.start
+            a = qp.A[i, rows, :d]
+            norm = np.linalg.norm(a, axis=1)
+            G = [np.hstack([a / norm[:, None], -np.ones((len(rows), 1))]), np.hstack([np.zeros((1, d)), [[-1.0]]])]
+            h = [qp.b[i, rows] / norm, [0.0]]
+            if lay.bounded:
+                G.append(np.hstack([np.vstack([np.eye(d), -np.eye(d)]), np.zeros((2 * d, 1))]))
+                h.append(np.full(2 * d, p.u_max))
+            z = daqp.solve(np.diag([2.0] * d + [2e4]), np.zeros(d + 1), np.vstack(G), np.concatenate(h),
+                           np.full(sum(len(x) for x in h), -1e30), np.zeros(sum(len(x) for x in h), np.int32))[0]
+            u[i], om[i] = z[:d], 0.0
     return u, om, qp.zeta, qp.risk, fb

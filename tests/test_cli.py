@@ -113,3 +113,28 @@ def test_reproduce_quick(tmp_path):
     for png in ("fig1a_distance.png", "fig1b_zeta.png", "fig4_final_distance.png", "fig2_trajectories_paper.png",
                 "fig3_snapshots_paper.png", "robot_obstacle_swap_paper.png"):
         assert (out / png).exists(), png
+
+
+def test_random_goals_seed_draws_a_new_problem():
+    from deadlock_cbf import builtin
+
+    a, b, c = builtin("random-goals", 6, seed=1), builtin("random-goals", 6, seed=2), builtin("random-goals", 6, 1)
+    assert not np.allclose(a.starts, b.starts) and not np.allclose(a.goals, b.goals)
+    np.testing.assert_array_equal(a.starts, c.starts)
+    assert not np.allclose(np.linalg.norm(a.starts, axis=1), np.linalg.norm(b.starts, axis=1))  # not a rotation
+
+
+def test_internal_errors_are_one_line_unless_debug(monkeypatch, capsys, tmp_path):
+    import deadlock_cbf.runner as runner
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(runner, "simulate", broken)
+    argv = ["run", "head-on", "--method", "adaptive", "--steps", "2", "--out", str(tmp_path / "o")]
+    assert main(argv) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "internal error: RuntimeError: a bug" in err and "--debug" in err
+    with pytest.raises(RuntimeError, match="a bug"):
+        main(["--debug", *argv])
+    assert list(tmp_path.iterdir()) == []

@@ -35,21 +35,31 @@ def test_default_formulation_stays_safe_under_faults(faults):
 
 
 @pytest.mark.parametrize("how", ["straight", "runaway"])
-def test_noncooperative_collisions_only_after_a_fallback(how):
-    """Against a non-cooperative robot the CBF row carries its true velocity (W = 1): while an agent's QP is
-    feasible it is never hit.  Where it is not (trapped between the intruder and others), the Remark 3 fallback
-    stops it (u = 0) and the intruder may hit it — counted, and reported in the README's Reliability table."""
-    for seed in (1, 2, 3):
-        traj = _run(Faults(noncooperative={3: how}), seed=seed)
-        x, r = traj.x, traj.scenario.control_radii
-        gap = np.linalg.norm(x[:, :, None] - x[:, None], axis=-1) - (r[:, None] + r[None])
-        gap[:, np.arange(len(r)), np.arange(len(r))] = np.inf
-        hit = gap < -1e-9
-        for i, j in zip(*np.nonzero(hit.any(axis=0))):
-            assert 3 in (i, j), "only the non-cooperative robot may collide"
-            k = int(np.argmax(hit[:, i, j]))  # the first step of the overlap
-            victim = i if j == 3 else j
-            assert traj.fallback[max(0, k - 20):k, victim].any(), (seed, k, i, j)
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_noncooperative_robot_is_avoided(how, seed):
+    """Against a non-cooperative robot the CBF row carries its true velocity (W = 1); where an agent's QP becomes
+    infeasible (trapped between the intruder and others) the roundabout's least-violation fallback moves it away
+    as far as the others allow instead of stopping it in the intruder's path."""
+    traj = _run(Faults(noncooperative={3: how}), seed=seed)
+    m = compute_metrics(traj)
+    assert m["collisions"] == 0, (m["min_separation"], m["fallbacks"])
+
+
+def test_least_violation_fallback_moves_away_from_an_intruder():
+    """An agent pinned against an obstacle by a robot heading straight at it: no feasible command exists; the
+    fallback is the command of least violation (away from the intruder, sideways), not u = 0."""
+    from deadlock_cbf import preset
+    from deadlock_cbf.sensing import observe
+
+    x = np.array([[0.0, 0.0], [2.05, 0.0]])
+    obs = observe(x, np.array([[0.0, 10.0], [-20.0, 0.0]]), np.ones(2), np.broadcast_to(np.eye(2), (2, 2, 2)).copy(),
+                  np.array([[0.0, 0.0], [-3.0, 0.0]]), np.array([[-2.05, 0.0]]), np.array([1.0]))
+    obs.other_static[0, 0] = True  # agent 0 knows agent 1 does not cooperate: a moving obstacle
+    cmd = Controller("adaptive").command_batch(obs)[0]
+    assert cmd.fallback and np.isnan(cmd.delta)
+    assert -3.0 < cmd.u[0] < -0.1  # away from the intruder, into the obstacle's margin: the least violation
+    paper = Controller("adaptive", preset("paper")).command_batch(obs)[0]
+    assert paper.fallback and np.allclose(paper.u, 0.0)  # Remark 3, as the paper writes it
 
 
 def test_dead_robot_stops_and_noncooperative_robot_goes_straight():

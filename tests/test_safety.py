@@ -9,26 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from deadlock_cbf import METHODS, Controller, Scenario, ScenarioError, compute_metrics, preset, simulate
-from deadlock_cbf.builtins import builtin
-
-
-def _scenario(rng: np.random.Generator, n: int, d: int, unicycle: bool, obstacle: bool) -> Scenario:
-    radii = rng.uniform(0.5, 2.0, n)
-    pts: list[np.ndarray] = []
-    half = 4.0 * n ** (1.0 / d) + 4.0
-    while len(pts) < n:
-        p = rng.uniform(-half, half, d)
-        if all(np.linalg.norm(p - q) > radii[len(pts)] + radii[k] + 0.8 for k, q in enumerate(pts)) and (
-                not obstacle or np.linalg.norm(p) > radii[len(pts)] + 2.8):
-            pts.append(p)
-    starts = np.array(pts)
-    goals = -starts + rng.normal(0, 1.0, starts.shape)  # cross the middle: everyone interacts
-    kw: dict = {}
-    if obstacle:
-        kw.update(obstacles_x=np.zeros((1, d)), obstacles_r=np.array([2.0]))
-    if unicycle:
-        kw.update(dynamics="unicycle", projection_distance=0.3)
-    return Scenario(name="random", starts=starts, goals=goals, radii=radii, steps=160, **kw)
+from deadlock_cbf.builtins import builtin, random_crossing
 
 
 @settings(max_examples=30, deadline=None)
@@ -37,14 +18,14 @@ def _scenario(rng: np.random.Generator, n: int, d: int, unicycle: bool, obstacle
        method=st.sampled_from(METHODS), bounded=st.booleans(), sensing=st.booleans())
 def test_no_collision_no_nan(seed, n, d, unicycle, obstacle, preset_name, method, bounded, sensing):
     rng = np.random.default_rng(seed)
-    sc = _scenario(rng, n, d, unicycle and d == 2, obstacle)
+    sc = random_crossing(rng, n, d, unicycle, obstacle)
     p = preset(preset_name)
     if preset_name == "paper":
         p = p.replace(psi_width=30.0)
     change: dict = {}
     if sensing:
         rs = float(sc.control_radii.max()) + 4.0
-        change.update(sensing_radius=rs, u_max=(rs - float(sc.control_radii.max())) / (2 * np.sqrt(d) * sc.dt))
+        change.update(sensing_radius=rs, u_max=0.99 * (rs - float(sc.control_radii.max())) / (2 * np.sqrt(d) * sc.dt))
     if bounded:
         change["u_max"] = min(change.get("u_max", np.inf), 3.0)
     traj = simulate(sc, Controller(method, p.replace(**change)))

@@ -14,7 +14,7 @@ import numpy as np
 from .errors import ScenarioError
 from .scenarios import Scenario
 
-__all__ = ["BUILTINS", "builtin", "builtin_names", "MAX_AGENTS"]
+__all__ = ["BUILTINS", "builtin", "builtin_names", "MAX_AGENTS", "random_crossing"]
 
 #: the most agents a built-in scenario is generated with (the batched step is measured up to 10 000)
 MAX_AGENTS = 100_000
@@ -25,9 +25,10 @@ class Builtin:
     """A registered scenario generator."""
 
     description: str
-    build: Callable[[int], Scenario]
+    build: Callable[..., Scenario]  #: (n) -> scenario; seeded builtins take (n, seed)
     default_agents: int
     fixed_agents: bool = False
+    seeded: bool = False  #: a random problem: a seed draws a new instance (not a perturbation of one)
 
 
 def _antipodal(name: str, starts: np.ndarray, r: float = 2.0, steps: int = 500, **kw: object) -> Scenario:
@@ -99,8 +100,8 @@ def _crossing(n: int) -> Scenario:
                     description=f"two groups of {m} crossing at right angles")
 
 
-def _random_goals(n: int) -> Scenario:
-    rng = np.random.default_rng(12345)
+def _random_goals(n: int, seed: int | None = None) -> Scenario:
+    rng = np.random.default_rng(12345 if seed is None else seed)
     side = 4.0 * 2.0 * np.sqrt(n) + 10.0
 
     def sample() -> np.ndarray:
@@ -149,18 +150,51 @@ BUILTINS: dict[str, Builtin] = {
                                fixed_agents=True),
     "doorway": Builtin("N agents squeeze through a narrow gap between two obstacles", _doorway, 3),
     "crossing": Builtin("two groups crossing at right angles (N = 2m)", _crossing, 6),
-    "random-goals": Builtin("N agents, random starts and goals in a box", _random_goals, 8),
+    "random-goals": Builtin("N agents, random starts and goals in a box (--seed draws a new problem)", _random_goals,
+                            8, seeded=True),
     "far-lanes": Builtin("N agents in far-apart parallel lanes (should go straight)", _far_lanes, 2),
     "sphere-swap": Builtin("N agents on a sphere swap antipodally (3D)", _sphere_swap, 6),
 }
+
+
+def random_crossing(rng: np.random.Generator, n: int, d: int = 2, unicycle: bool = False, obstacle: bool = False,
+                    steps: int = 160) -> Scenario:
+    """A random test scenario: n agents of radii 0.5–2 scattered in a box, each heading to roughly the antipode
+    of its start (so that everyone interacts near the middle), optionally unicycles (2D) and a central obstacle."""
+    radii = rng.uniform(0.5, 2.0, n)
+    pts: list[np.ndarray] = []
+    half = 4.0 * n ** (1.0 / d) + 4.0
+    while len(pts) < n:
+        p = rng.uniform(-half, half, d)
+        if all(np.linalg.norm(p - q) > radii[len(pts)] + radii[k] + 0.8 for k, q in enumerate(pts)) and (
+                not obstacle or np.linalg.norm(p) > radii[len(pts)] + 2.8):
+            pts.append(p)
+    starts = np.array(pts)
+    kw: dict = {}
+    if obstacle:
+        kw.update(obstacles_x=np.zeros((1, d)), obstacles_r=np.array([2.0]))
+    if unicycle and d == 2:
+        kw.update(dynamics="unicycle", projection_distance=0.3)
+    # goals: the antipodes, turned by a random rotation (distances kept: no two goals overlap)
+    if d == 2:
+        a = rng.uniform(-0.3, 0.3)
+        R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    else:
+        R = np.linalg.qr(np.eye(3) + 0.3 * rng.normal(size=(3, 3)))[0]
+        R *= np.sign(np.linalg.det(R))
+    return Scenario(name="random-crossing", starts=starts, goals=-starts @ R.T, radii=radii, steps=steps, **kw)
 
 
 def builtin_names() -> list[str]:
     return list(BUILTINS)
 
 
-def builtin(name: str, n_agents: int | None = None) -> Scenario:
-    """The built-in scenario ``name`` with ``n_agents`` agents (its default when None)."""
+def builtin(name: str, n_agents: int | None = None, seed: int | None = None) -> Scenario:
+    """The built-in scenario ``name`` with ``n_agents`` agents (its default when None).
+
+    ``seed``: for a random problem (``random-goals``) a new instance; for the others a seeded trial of the fixed
+    configuration (:meth:`Scenario.perturbed`: random rotation and start jitter).
+    """
     if name not in BUILTINS:
         raise ScenarioError(f"unknown scenario {name!r}; built-ins are: {', '.join(BUILTINS)} (or give a YAML path)")
     entry = BUILTINS[name]
@@ -171,4 +205,9 @@ def builtin(name: str, n_agents: int | None = None) -> Scenario:
             raise ScenarioError(f"{n_agents} agents is more than the {MAX_AGENTS} a built-in scenario may have")
         if entry.fixed_agents and n_agents != entry.default_agents:
             raise ScenarioError(f"{name} has a fixed number of agents ({entry.default_agents}). Got {n_agents}")
-    return entry.build(n_agents if n_agents is not None else entry.default_agents)
+    n = n_agents if n_agents is not None else entry.default_agents
+    if entry.seeded and seed is not None:
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ScenarioError(f"seed must be a non-negative integer. Got {seed!r}")
+        return entry.build(n, seed)
+    return entry.build(n).perturbed(seed)

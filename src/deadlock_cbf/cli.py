@@ -26,6 +26,7 @@ __all__ = ["main", "build_parser"]
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="deadlock-cbf", description=__doc__.splitlines()[0])
     ap.add_argument("--version", action="version", version=f"deadlock-cbf {__version__}")
+    ap.add_argument("--debug", action="store_true", help="show the full traceback of an unexpected error")
     sub = ap.add_subparsers(dest="command", required=True)
 
     sub.add_parser("list", help="list the built-in scenarios")
@@ -194,6 +195,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("deadlock-cbf: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # noqa: BLE001 - a bug of ours: one line for the user, the traceback with --debug
+        if args.debug:
+            raise
+        print(f"deadlock-cbf: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback "
+              f"and report it)", file=sys.stderr)
+        return 3
     return 0
 
 

@@ -29,12 +29,12 @@ from numpy.typing import NDArray
 from . import kernel
 from .commands import Command, CommandBatch
 from .errors import InvalidInputError, InvalidParameterError
-from .fallback import commands_from
+from .fallback import RELAXED, commands_from, least_violation
 from .formulations import FORMULATIONS, Formulation
 from .observation import Observation, ObservationBatch
 from .params import Params
 from .qp import QPBatch, RowLayout
-from .solvers import ACTIVE_TOL, FAILED, QPSolution, get_backend, solution_from, solve_batch
+from .solvers import ACTIVE_TOL, FAILED, INFEASIBLE, OPTIMAL, QPSolution, get_backend, solution_from, solve_batch
 
 __all__ = ["METHODS", "Controller", "CommandBatch", "Command"]
 
@@ -139,7 +139,8 @@ class Controller:
             if entry is None:
                 entry = self._entry[d] = kernel.entry_point(kernel.single, args)
             delta, zeta, risk, fallback, status = entry(*args)
-            if status != FAILED:  # a numerical failure is re-solved below, with the daqp safety net
+            soft = status == INFEASIBLE and self.formulation.soft_fallback
+            if status != FAILED and not soft:  # failures and soft fallbacks go through the batch path below
                 return Command(u=out[:d], omega=out[d:], delta=delta, zeta=zeta, risk=risk, fallback=fallback,
                                row_active=rows[0], row_present=rows[1], layout=lay)
         return self.command_batch(ObservationBatch.single(obs), validate=False)[0]  # validated on construction
@@ -155,9 +156,19 @@ class Controller:
         if self._solver == "numba":
             arrays, z, lam, status = kernel.rows_and_solve(g, obs.arrays(), lay.n_rows, lay.n_vars)
             qp = _batch(arrays, lay)
-            return self._commands(qp, solution_from(qp, z, lam, status))
+            return self._commands(qp, self._relax(qp, solution_from(qp, z, lam, status)))
         qp = _batch(kernel.rows_only(g, obs.arrays(), lay.n_rows, lay.n_vars), lay)
-        return self._commands(qp, solve_batch(qp, self._solver))
+        return self._commands(qp, self._relax(qp, solve_batch(qp, self._solver)))
+
+    def _relax(self, qp: QPBatch, sol: QPSolution) -> QPSolution:
+        """The formulation's least-violation fallback for the agents whose QP is infeasible (if it has one)."""
+        bad = np.flatnonzero(sol.status == INFEASIBLE)
+        if not (bad.size and self.formulation.soft_fallback):
+            return sol
+        again = solve_batch(least_violation(qp, bad), self._solver)
+        ok = again.status == OPTIMAL
+        sol.z[bad[ok]], sol.status[bad[ok]], sol.active[bad] = again.z[ok], RELAXED, False
+        return sol
 
     def build(self, obs: ObservationBatch) -> QPBatch:
         """Every agent's QP (rows, cost, ζ, R) without solving it."""

@@ -4,6 +4,12 @@ Where an agent's QP has no solution (infeasible, or a numerical failure no backe
 pre-check found D ≈ 0 on a present auxiliary row, the agent applies the fallback u = 0, ω = ω_c (about the last
 axis in 2D, about z in 3D; ω = 0 for ``clf-cbf``, which has no rotation) and reports δ = NaN.  A scalar rotation
 rate about a per-agent axis (the roundabout formulation in 3D) becomes the vector rate · axis.
+
+A formulation may ask for the *least-violation* fallback instead (the roundabout does): an infeasible QP is
+re-solved with every CBF row relaxed by one shared slack σ ≥ 0 in its own units (−n̂_jᵀu ≤ b_j/‖a_j‖ + σ, n̂_j the
+unit row), the input bounds kept hard, at the cost ‖u‖² + q‖ω‖² + M σ² (M = :data:`RELAX_WEIGHT`): the command
+that violates the worst CBF row least.  Stopping (u = 0) is no escape from a moving obstacle; this moves away
+from it as far as the others allow.  Such agents report ``fallback`` (status RELAXED), ω = 0 and δ = NaN.
 """
 
 from __future__ import annotations
@@ -11,9 +17,35 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["commands_from"]
+from .qp import QPBatch
+
+__all__ = ["commands_from", "least_violation", "RELAXED", "RELAX_WEIGHT"]
 
 _OPT = 0
+#: status of a command from the least-violation fallback (after OPTIMAL 0, INFEASIBLE 1, FAILED 2)
+RELAXED = 3
+#: weight M of the shared slack σ² of the least-violation fallback (σ and u in length/s)
+RELAX_WEIGHT = 1e4
+
+
+def least_violation(qp: QPBatch, idx: np.ndarray) -> QPBatch:
+    """The least-violation QPs of agents ``idx`` of ``qp`` (module docstring): CBF rows relaxed by σ, input bounds
+    hard, σ ≥ 0 in the CLF row's slot; CLF, auxiliary and formulation rows dropped."""
+    lay = qp.layout
+    d, nv = lay.dim, lay.n_vars
+    A = np.zeros((idx.size, lay.n_rows, nv))
+    b = np.zeros((idx.size, lay.n_rows))
+    present = np.zeros((idx.size, lay.n_rows), dtype=bool)
+    cbf, bounds = lay.cbf, lay.bounds
+    A[:, cbf, :d] = qp.A[idx][:, cbf, :d]
+    A[:, cbf, nv - 1] = -np.linalg.norm(qp.A[idx][:, cbf, :d], axis=-1)
+    b[:, cbf], present[:, cbf] = qp.b[idx][:, cbf], qp.present[idx][:, cbf]
+    A[:, bounds], b[:, bounds] = qp.A[idx][:, bounds], qp.b[idx][:, bounds]
+    present[:, bounds] = qp.present[idx][:, bounds]
+    A[:, 0, nv - 1], present[:, 0] = -1.0, True  # σ ≥ 0
+    H = qp.H_diag[idx].copy()
+    H[:, :d], H[:, nv - 1] = 2.0, 2.0 * RELAX_WEIGHT
+    return QPBatch(H_diag=H, f=np.zeros_like(H), A=A, b=b, present=present, layout=lay)
 
 
 @njit(cache=True)
@@ -21,6 +53,12 @@ def finish_one(z: np.ndarray, status: int, degenerate: bool, axis: np.ndarray, u
                omega_c: float, u: np.ndarray, omega: np.ndarray) -> tuple[float, bool]:
     """One agent: u (d,) and ω (k,) into the outputs; returns (δ, fallback).  z = [u, ω, δ]."""
     d, k = u.shape[0], omega.shape[0]
+    if status == RELAXED:  # the least-violation fallback: its u, no rotation
+        for a in range(d):
+            u[a] = z[a]
+        for a in range(k):
+            omega[a] = 0.0
+        return np.nan, True
     fallback = status != _OPT or degenerate
     for a in range(d):
         u[a] = 0.0 if fallback else z[a]

@@ -44,7 +44,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "c": ("c", "length²/s | 1/s", "risk at which ζ = ½ (Eq. 18); the roundabout's risk is scale-free [1/s]"),
     "steepness": ("t", "s/length² | s", "steepness of the sigmoid ζ(R) (Eq. 18)"),
     "zeta_min": ("ζ_min", "-", "auxiliary rows are dropped when ζ_i < ζ_min (pitfall 2)"),
-    "omega_c": ("ω_c", "rad/s", "rotation rate commanded by the fallback (Remark 3)"),
+    "omega_c": ("ω_c", "rad/s", "rotation rate commanded by the fallback (Remark 3; the roundabout's fallback is "
+                "the least-violation command instead)"),
     "theta0": ("θ₀", "rad", "initial rotation angle of Q (2D; about the z axis in 3D)"),
     "rotation_center": ("c_Q", "length", "centre of the rotation in V_q(x, Q) = V(Q(x − c_Q) + c_Q); None = origin"),
     "responsibility": ("W", "-", '"equal": W_i = ½; "risk": W_i = R_j / (R_i + R_j) (Lemma 2)'),

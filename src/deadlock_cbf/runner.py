@@ -33,7 +33,7 @@ __all__ = ["resolve_scenario", "resolve_params", "parse_set", "run", "write_run"
 def resolve_scenario(name_or_path: str, agents: int | None = None, seed: int | None = None) -> Scenario:
     """A built-in scenario by name, or a YAML file by path, optionally resized and perturbed by ``seed``."""
     if name_or_path in BUILTINS:
-        sc = builtin(name_or_path, agents)
+        return builtin(name_or_path, agents, seed)
     else:
         if agents is not None:
             raise DeadlockCBFError(

@@ -28,8 +28,8 @@ Array = NDArray[np.float64]
 METHOD_CODE = {"clf-cbf": 0, "deadlock-resolution": 1, "adaptive": 2}
 
 #: parameters every formulation reads (the rest belong to one formulation each)
-COMMON_PARAMETERS = ("gamma", "alpha", "p", "q", "c", "steepness", "omega_c", "responsibility", "sensing_radius",
-                     "u_max", "formulation")
+COMMON_PARAMETERS = ("gamma", "alpha", "p", "q", "c", "steepness", "responsibility", "sensing_radius", "u_max",
+                     "formulation")
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,7 @@ class Formulation:
         broadcast_velocity: (params, previous (N, d), u (N, d), dt [s]) -> the velocity each agent broadcasts.
         initial_angle: params -> the rotation angle θ of Q at t = 0 [rad].
         scalar_rate: in 3D, the rotation is one rate about a per-agent axis (reported in ``QPArrays.axis``).
+        soft_fallback: an infeasible QP gets the least-violation fallback rather than Remark 3's stop.
     """
 
     name: str
@@ -56,6 +57,8 @@ class Formulation:
     broadcast_velocity: Callable[[Params, Array, Array, float], Array]
     initial_angle: Callable[[Params], float]
     scalar_rate: bool = False
+    #: an infeasible QP gets the least-violation fallback (:mod:`deadlock_cbf.fallback`) instead of u = 0
+    soft_fallback: bool = False
 
 
 def foreign_parameters(params: Params, formulations: dict[str, Formulation]) -> list[str]:

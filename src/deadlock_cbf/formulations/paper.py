@@ -154,7 +154,7 @@ def _broadcast(p: Params, previous: Array, u: Array, dt: float) -> Array:
 
 FORMULATION = Formulation(
     name="paper",
-    parameters=("beta", "epsilon", "psi_width", "psi_min", "phi", "zeta_min", "theta0", "rotation_center"),
+    parameters=("beta", "epsilon", "psi_width", "psi_min", "phi", "zeta_min", "theta0", "rotation_center", "omega_c"),
     gains=_gains, n_extra=lambda d: 0, next_rotation=_next_rotation, broadcast_velocity=_broadcast,
     initial_angle=lambda p: p.theta0,
 )

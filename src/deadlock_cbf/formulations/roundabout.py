@@ -226,5 +226,5 @@ FORMULATION = Formulation(
     parameters=("theta_max", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "activation_range",
                 "speed_factor", "escape_angle", "stall_speed"),
     gains=_gains, n_extra=N_EXTRA, next_rotation=_next_rotation, broadcast_velocity=_broadcast,
-    initial_angle=lambda p: 0.0, scalar_rate=True,
+    initial_angle=lambda p: 0.0, scalar_rate=True, soft_fallback=True,
 )
