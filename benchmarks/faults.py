@@ -39,6 +39,7 @@ def run_one(job: tuple[str, str, int, int]) -> dict:
     if preset_name == "paper":
         p = p.replace(psi_width=30.0)
     spec = {**FAULTS[fault], "seed": seed}
+    p = p.replace(margin=2.0 * spec.get("sensing_noise", 0.0))  # the margin the stated noise bound needs
     traj = simulate(builtin("circle-swap", n).perturbed(seed), Controller("adaptive", p), steps=800,
                     stop_when_settled=True, faults=Faults.from_mapping(spec))
     m = compute_metrics(traj)

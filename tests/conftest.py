@@ -53,9 +53,10 @@ def random_params(rng: np.random.Generator, formulation: str, **fixed):
 
     ch = dict(gamma=rng.uniform(0.6, 1.6), alpha=rng.uniform(1.7, 2.9), p=rng.uniform(1.1, 5.0),
               q=rng.uniform(5.5, 12.0), steepness=rng.uniform(0.3, 0.9) if formulation == "paper" else
-              rng.uniform(3.0, 6.0))
+              rng.uniform(3.0, 6.0), margin=rng.uniform(0.01, 0.15))
     if formulation == "paper":
-        ch.update(omega_c=rng.uniform(0.05, 0.3), beta=rng.uniform(3.1, 4.5), epsilon=rng.uniform(0.01, 0.5), psi_width=rng.uniform(20, 60),
+        ch.update(omega_c=rng.uniform(0.05, 0.3), beta=rng.uniform(3.1, 4.5), epsilon=rng.uniform(0.01, 0.5),
+                  psi_width=rng.uniform(20, 60),
                   phi=rng.uniform(1500, 2500), c=rng.uniform(1900, 2100), zeta_min=rng.uniform(1e-4, 1e-2),
                   psi_min=rng.uniform(1e-14, 1e-10), theta0=rng.uniform(0.5, 2.0))
         base = preset("paper")

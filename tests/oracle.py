@@ -122,7 +122,7 @@ def assemble(p, clf, h, grad_h, aux, zeta, weight, mask, aux_mask, static, u_oth
 # ---------------------------------------------------------------------------------------------- paper (Eq. 7, 20)
 def paper_risk(p, obs):
     """Eq. 17 and the number sensed."""
-    h, gh, _ = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
+    h, gh, _ = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius + p.margin)
     hdot = np.einsum("nkd,nkd->nk", gh, obs.u_last[:, None, :] - others_u(obs))
     term = np.where(obs.mask, -hdot - p.alpha * h, 0.0)
     count = obs.mask.sum(axis=1)
@@ -131,7 +131,7 @@ def paper_risk(p, obs):
 
 def paper_build(p: Params, method: str, obs):
     n, d = obs.x.shape
-    h, gh, hh = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
+    h, gh, hh = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius + p.margin)
     risk, count = paper_risk(p, obs)
     if method == "adaptive":
         zeta = np.where(count > 0, expit(p.steepness * (risk - p.c)), 0.0)  # Eq. 18
@@ -174,8 +174,8 @@ def angle(Q):
 
 
 def roundabout_risk(p, obs):
-    rs2 = (obs.radius[:, None] + obs.other_radius) ** 2
-    h, gh, _ = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius)
+    rs2 = (obs.radius[:, None] + obs.other_radius + p.margin) ** 2
+    h, gh, _ = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius + p.margin)
     hdot = np.einsum("nkd,nkd->nk", gh, obs.u_last[:, None, :] - others_u(obs))
     term = np.where(obs.mask, -(hdot + p.alpha * h) / rs2, -np.inf)
     return term.max(axis=1, initial=-np.inf), h / rs2, h, gh

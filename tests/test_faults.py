@@ -6,14 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from deadlock_cbf import Controller, ScenarioError, builtin, compute_metrics, simulate
+from deadlock_cbf import Controller, Params, ScenarioError, builtin, compute_metrics, simulate
 from deadlock_cbf.cli import main
 from deadlock_cbf.faults import Faults
 
 
 def _run(faults: Faults | None, n: int = 6, seed: int = 1, steps: int = 700):
-    return simulate(builtin("circle-swap", n).perturbed(seed), Controller("adaptive"), steps=steps,
-                    stop_when_settled=True, faults=faults)
+    margin = 0.0 if faults is None else 2.0 * faults.sensing_noise
+    return simulate(builtin("circle-swap", n).perturbed(seed), Controller("adaptive", Params(margin=margin)),
+                    steps=steps, stop_when_settled=True, faults=faults)
 
 
 def test_no_faults_changes_nothing():

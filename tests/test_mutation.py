@@ -60,6 +60,8 @@ def _perturbed(p: Params, name: str) -> Params:
     v = getattr(p, name)
     if name == "rotation_center":
         return p.replace(rotation_center=[c * 1.03 + 0.05 for c in v])
+    if v == 0.0:  # e.g. margin: a few percent of nothing is nothing
+        return p.replace(**{name: 0.05})
     if name == "escape_angle":
         return p.replace(escape_angle=max(p.theta_max, v * 0.97))
     return p.replace(**{name: v * 1.03})
@@ -78,14 +80,15 @@ def _base(formulation: str, d: int, name: str, world) -> Params:
         x, g, r, Q, u, obst, _ = world
         obs = observe(x, g, r, Q, u, *obst)
         if name == "psi_min":
-            h = np.sum((obs.x[:, None] - obs.other_x) ** 2, -1) - (obs.radius[:, None] + obs.other_radius) ** 2
+            rsum = obs.radius[:, None] + obs.other_radius + p.margin
+            h = np.sum((obs.x[:, None] - obs.other_x) ** 2, -1) - rsum**2
             vals = np.exp(-((h / p.psi_width) ** 2))[obs.mask]
             vals = vals[(vals > 1e-6) & (vals < 0.9)]
         else:
             vals = oracle.paper_build(p, "adaptive", obs).zeta
             vals = vals[(vals > 1e-6) & (vals < 0.9)]
         assert vals.size, f"no {name} threshold to probe"
-        p = p.replace(**{name: float(np.median(vals)) * 0.99})  # just below: the +3 % perturbation crosses it
+        p = p.replace(**{name: float(np.sort(vals)[vals.size // 2]) * 0.99})  # just below a realized value
     return p
 
 

@@ -5,9 +5,9 @@ What each agent *senses* (positions of neighbours and obstacles) and what it *re
 broadcast velocity and risk) go through a :class:`Channel`; its own state is exact.
 
 * ``sensing_noise`` b [length]: every sensed centre is off by an error drawn uniformly in the ball of radius b,
-  independently per observer, slot and step.  The barrier gets a robustness margin of 2b on the radius sum
-  (observed distance ≥ r_i + r_j + 2b implies true distance ≥ r_i + r_j + b), so the CBF keeps the true discs
-  apart whenever the stated bound holds.
+  independently per observer, slot and step.  The controller must carry a margin of at least 2b on the radius
+  sums (parameter ``margin``: observed distance ≥ r_i + r_j + 2b implies true distance ≥ r_i + r_j + b); the
+  simulator refuses less.
 * ``delay`` k [steps]: broadcasts arrive k steps late.  ``loss`` p: each broadcast is lost with probability p (for
   every receiver); the receivers keep the last one that arrived.  A sender silent for more than ``stale_after``
   steps counts as not broadcasting: velocity 0 (its risk stays the last received).
@@ -136,15 +136,14 @@ class Channel:
         other_u[:, :kn][slot] = np.where(self.uncontrolled[idx, None], true_u[idx], self.received_u[idx])
         other_risk[:, :kn][slot] = self.received_risk[idx]
         static[:, :kn][slot] = self.uncontrolled[idx]
-        other_x, other_r = obs.other_x, obs.other_radius
+        other_x = obs.other_x
         b = self.f.sensing_noise
         if b > 0:
             n, k, d = other_x.shape
             e = self.rng.normal(size=(n, k, d))
             e *= (b * self.rng.uniform(size=(n, k, 1)) ** (1.0 / d)) / np.linalg.norm(e, axis=-1, keepdims=True)
             other_x = other_x + np.where(obs.mask[..., None], e, 0.0)
-            other_r = other_r + 2.0 * b * obs.mask
-        return ObservationBatch(obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, other_x, other_r, other_u,
+        return ObservationBatch(obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, other_x, obs.other_radius, other_u,
                                 other_risk, static, obs.mask)
 
     def override(self, u: Array, x: Array, goals: Array, step: int, dt: float) -> Array:

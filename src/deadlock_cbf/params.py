@@ -51,6 +51,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "responsibility": ("W", "-", '"equal": W_i = ½; "risk": W_i = R_j / (R_i + R_j) (Lemma 2)'),
     "sensing_radius": ("r_s", "length", "agents/obstacles whose nearest point is farther are not sensed; None = all"),
     "u_max": ("u_max", "length/s", "input bound ‖u‖∞ ≤ u_max as QP rows; None = unbounded"),
+    "margin": ("m", "length", "safety margin on every radius sum: h = ‖x_i − x_j‖² − (r_i + r_j + m)²; "
+               "≥ 2b for sensed positions off by at most b"),
     "formulation": ("-", "-", '"paper" (Eq. 7/20 exactly) or "roundabout" (the deadlock-free default)'),
     "theta_max": ("θ_max", "rad", "bound of the rotation angle, 0 ≤ θ ≤ θ_max"),
     "omega_max": ("ω_max", "rad/s", "bound of the rotation rate |ω|"),
@@ -66,7 +68,7 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
 
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
              "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed", "activation_range", "speed_factor")
-_NONNEGATIVE = ("epsilon", "phi")
+_NONNEGATIVE = ("epsilon", "phi", "margin")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
 _RESPONSIBILITIES = ("equal", "risk")
 
@@ -97,6 +99,7 @@ class Params:
     responsibility: str = "equal"
     sensing_radius: float | None = None
     u_max: float | None = None
+    margin: float = 0.0
     formulation: str = "roundabout"
     theta_max: float = math.pi / 2
     omega_max: float = 2.0

@@ -396,6 +396,10 @@ def _record(scenarios: list[Scenario], controller: Controller, k: int, progress:
         th[0] = state.theta
     if pose is not None and state.pose is not None:
         pose[0] = state.pose
+    if faults is not None and controller.params.margin < 2.0 * faults.sensing_noise:
+        raise ScenarioError(
+            f"faults.sensing_noise = {faults.sensing_noise:g} needs the barrier margin >= 2 × that bound; set params "
+            f"margin = {2.0 * faults.sensing_noise:g} (it is {controller.params.margin:g})")
     channel = Channel(faults, n, d) if faults is not None and faults.active else None
     start = time.perf_counter()
     for i in range(k):

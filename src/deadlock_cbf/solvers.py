@@ -4,8 +4,9 @@ Backends: ``numba`` (default: the batched compiled least-distance kernel of :mod
 agents in one call), ``daqp`` (a dual active-set solver, exact to round-off, one call per agent), ``quadprog``
 (Goldfarb–Idnani) and ``clarabel`` (interior point), the last two from the ``test`` extra.  Before solving,
 every present row is scaled to unit norm (the solution is unchanged, the conditioning improves); a zero row is
-dropped if it holds (b ≥ 0) and makes the QP infeasible otherwise.  An agent whose solve fails numerically (not
-an infeasibility) is re-solved with ``daqp``, so that a solver's round-off failure never becomes a fallback.
+dropped if it holds (b ≥ 0) and makes the QP infeasible otherwise.  An agent whose solve fails numerically, or
+that quadprog or clarabel declares infeasible, is re-solved with ``daqp``, so that a solver's round-off failure
+never becomes a fallback.
 """
 
 from __future__ import annotations
@@ -181,8 +182,10 @@ def solve_batch(qp: QPBatch, solver: str = "numba") -> QPSolution:
         lam[i, rows] = li * scale[i, rows]
         resid = bs[i, rows] - As[i, rows] @ zi
         active[i, rows] = resid <= ACTIVE_TOL * (1.0 + np.abs(bs[i, rows]))
-    failed = np.flatnonzero(status == FAILED)
-    if failed.size and solver != "daqp":  # a numerical failure (not an infeasibility) gets daqp as a safety net
+    # a numerical failure gets daqp as a safety net, and so does an infeasibility verdict of quadprog or clarabel
+    # (quadprog reports "inconsistent constraints" on some feasible, degenerate QPs)
+    failed = np.flatnonzero((status == FAILED) | ((status == INFEASIBLE) & (solver != "daqp")))
+    if failed.size and solver != "daqp":
         sub = QPBatch(H_diag=qp.H_diag[failed], f=qp.f[failed], A=qp.A[failed], b=qp.b[failed],
                       present=qp.present[failed], layout=qp.layout)
         again = solve_batch(sub, "daqp")

@@ -36,7 +36,8 @@ class PaperGains(NamedTuple):
     omega_c: float
     scalar_rate: bool
     u_max: float  #: ≤ 0: unbounded
-    by_risk: bool  #: responsibility "risk"
+    by_risk: bool
+    margin: float  #: m, added to every radius sum  #: responsibility "risk"
     gamma: float
     alpha: float
     beta: float
@@ -60,7 +61,7 @@ def _barriers(g, obs, i, hs, grads):
     total = 0.0
     count = 0
     for j in range(ox.shape[0]):
-        hs[j] = pair_barrier(g, xi, ox[j], ri + orad[j], grads[j])
+        hs[j] = pair_barrier(g, xi, ox[j], ri + orad[j] + g.margin, grads[j])
         if mask[j]:
             count += 1
             total += risk_term(barrier_rate(grads[j], ui, ou[j]), hs[j], g.alpha)
@@ -137,7 +138,7 @@ def _gains(p: Params, method: str, d: int) -> PaperGains:
             f"Got: rotation_center={list(p.rotation_center or ())}")
     return PaperGains(
         method=METHOD_CODE[method], omega_c=p.omega_c, scalar_rate=False,
-        u_max=-1.0 if p.u_max is None else p.u_max, by_risk=p.responsibility == "risk", gamma=p.gamma,
+        u_max=-1.0 if p.u_max is None else p.u_max, by_risk=p.responsibility == "risk", margin=p.margin, gamma=p.gamma,
         alpha=p.alpha, beta=p.beta, p=p.p, q=p.q, epsilon=p.epsilon, psi_width=p.psi_width, psi_min=p.psi_min,
         phi=p.phi, c=p.c, steepness=p.steepness, zeta_min=p.zeta_min, center=center)
 

@@ -66,6 +66,7 @@ class RoundaboutGains(NamedTuple):
     scalar_rate: bool
     u_max: float  #: ≤ 0: unbounded
     by_risk: bool
+    margin: float  #: m, added to every radius sum
     gamma: float
     alpha: float
     p: float
@@ -97,7 +98,7 @@ def _neighbors(g, obs, i, hs, grads, centroid):
     wsum = 0.0
     centroid[:] = 0.0
     for j in range(obs.other_x.shape[1]):
-        rsum = ri + obs.other_radius[i, j]
+        rsum = ri + obs.other_radius[i, j] + g.margin
         hs[j] = pair_barrier(g, xi, obs.other_x[i, j], rsum, grads[j])
         if not obs.mask[i, j]:
             continue
@@ -192,7 +193,7 @@ kernel.register(RoundaboutGains, rows, risk)
 def _gains(p: Params, method: str, d: int) -> RoundaboutGains:
     return RoundaboutGains(
         method=METHOD_CODE[method], omega_c=p.omega_c, scalar_rate=True,
-        u_max=-1.0 if p.u_max is None else p.u_max, by_risk=p.responsibility == "risk", gamma=p.gamma,
+        u_max=-1.0 if p.u_max is None else p.u_max, by_risk=p.responsibility == "risk", margin=p.margin, gamma=p.gamma,
         alpha=p.alpha, p=p.p, q=p.q, c=p.c, steepness=p.steepness, theta_max=p.theta_max, omega_max=p.omega_max,
         k_theta=p.k_theta, kappa_theta=p.kappa_theta, goal_gate=p.goal_gate, escape_angle=p.escape_angle,
         stall_speed=p.stall_speed, activation_range=p.activation_range, speed_factor=p.speed_factor)
