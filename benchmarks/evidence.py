@@ -63,10 +63,10 @@ def trials(label: str, formulation: str, quick: bool) -> list[int | None]:
 def run_one(job: tuple[str, str, str, int | None]) -> dict:
     label, formulation, method, seed = job
     _, name, n, scale, dyn, budget = next(c for c in CASES if c[0] == label)
-    sc = builtin(name, n)
+    sc = builtin(name, n, seed)  # a seeded trial: a new problem for random-goals, a perturbed one otherwise
     if dyn is not None:
         sc = dataclasses.replace(sc, dynamics=dyn, headings=sc.headings if dyn == "unicycle" else None)
-    sc = sc.perturbed(seed).scaled(scale) if scale != 1.0 else sc.perturbed(seed)
+    sc = sc.scaled(scale) if scale != 1.0 else sc
     traj = simulate(sc, Controller(method, preset(FORMULATIONS[formulation])), steps=budget, stop_when_settled=True)
     m = compute_metrics(traj)
     ttg = m["time_to_goal"]
