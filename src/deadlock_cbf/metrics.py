@@ -8,6 +8,8 @@
   goal fell by less than 1 % of its initial value — the agents stall (or circle) without progress.
 * ``path_ratio``: path length over straight-line start–goal distance per agent; ``zeta_switches``: number of times
   ζ_i crosses ½, summed over agents; ``time_zeta_high_s``: time with ζ_i > ½, averaged over agents.
+* ``smoothness``: per-agent speed and turn-rate extremes, command rates, ω sign changes per second and the
+  zig-zag share (:mod:`deadlock_cbf.smoothness`).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .simulator import Trajectory
+from .smoothness import command_smoothness
 
 __all__ = ["distance_to_goal", "separations", "compute_metrics", "COLLISION_TOL"]
 
@@ -104,6 +107,7 @@ def compute_metrics(traj: Trajectory, **meta: Any) -> dict[str, Any]:
         "time_zeta_high_s": float(high.sum(axis=0).mean() * sc.dt),
         "wall_time_s": traj.wall_time_s,
         "faults": traj.faults,
+        "smoothness": command_smoothness(traj),
     }
     return _jsonable(out)
 
