@@ -95,17 +95,13 @@ def _kernel_of(g: Any, which: int) -> Any:
 @overload(agent_rows)
 def _agent_rows(g, obs, i, qp):  # noqa: ANN001, ANN202
     fn = _kernel_of(g, 0)
-    if fn is not None:
-        return lambda g, obs, i, qp: fn(g, obs, i, qp)
-    return None
+    return None if fn is None else fn.py_func  # compiled in place: no wrapper call per agent
 
 
 @overload(agent_risk)
 def _agent_risk(g, obs, i):  # noqa: ANN001, ANN202
     fn = _kernel_of(g, 1)
-    if fn is not None:
-        return lambda g, obs, i: fn(g, obs, i)
-    return None
+    return None if fn is None else fn.py_func
 
 
 @njit(cache=True)
