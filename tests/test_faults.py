@@ -101,3 +101,26 @@ def test_faults_from_cli_and_yaml(tmp_path, capsys):
                    "  - {start: [9, 0], goal: [0, 0], radius: 1}\nfaults: {noncooperative: {5: straight}}\n")
     assert main(["run", str(yml), "--method", "adaptive", "--out", str(tmp_path / "y")]) == 2
     assert "faults name agent 5" in capsys.readouterr().err
+
+
+def test_moving_obstacle_in_the_per_robot_api():
+    """Observation(obstacle_u=...): a person or a robot that does not cooperate, with its velocity; the one-robot
+    path, the batch path and the oracle agree, and the CBF row carries −∇hᵀu_j."""
+    import oracle
+    from deadlock_cbf import Observation, ObservationBatch
+
+    o = Observation(x=[0.0, 0.0], goal=[10.0, 0.0], radius=1.0, Q=0.0, neighbor_x=[[0.0, 5.0]], neighbor_radius=[1.0],
+                    obstacle_x=[[4.0, 0.5]], obstacle_radius=[1.0], obstacle_u=[[-2.0, 0.0]])
+    ctl = Controller("adaptive")
+    one, batch = ctl.command(o), ctl.command_batch(ObservationBatch.single(o))
+    np.testing.assert_allclose(one.u, batch.u[0], atol=1e-12)
+    u, *_ = oracle.commands(ctl.params, "adaptive", ObservationBatch.single(o))
+    np.testing.assert_allclose(one.u, u[0], atol=1e-6)
+    qp = ctl.build(ObservationBatch.single(o))
+    row = qp.layout.cbf.start + 1  # the obstacle's slot, after the neighbour
+    grad = 2.0 * (np.array([0.0, 0.0]) - np.array([4.0, 0.5]))
+    h = 16.25 - 4.0
+    assert qp.b[0, row] == pytest.approx(ctl.params.alpha * h - grad @ np.array([-2.0, 0.0]))
+    static = Observation(x=[0.0, 0.0], goal=[10.0, 0.0], radius=1.0, Q=0.0, obstacle_x=[[4.0, 0.5]],
+                         obstacle_radius=[1.0])
+    assert not np.allclose(ctl.command(static).u, one.u)

@@ -125,3 +125,21 @@ def test_2d_closed_forms(seed):
     _close(D, 0.5 * cross**2, rel=1e-10)
     _close(gx, 2 * cross * (S @ (a - b)), rel=1e-10)
     _close(gw[0], -2 * cross * (b @ (Q.T @ g)), rel=1e-10)
+
+
+@given(theta=st.floats(-7, 7), seed=st.integers(0, 1000))
+def test_rotation_helpers_agree(theta, seed):
+    """The NumPy R(θ) (Observation angles, initial states) and the compiled one (the roundabout's virtual goal)."""
+    from deadlock_cbf.equations.so import axis_rotation, rotation_angle, turn_axis
+    from deadlock_cbf.rotation import rot2
+
+    Q = np.empty((2, 2))
+    axis_rotation(theta, np.zeros(3), Q)
+    np.testing.assert_allclose(Q, rot2(theta), atol=1e-15)
+    assert rotation_angle(Q) == pytest.approx(np.arctan2(np.sin(theta), np.cos(theta)), abs=1e-12)
+    rng = np.random.default_rng(seed)
+    n = np.empty(3)
+    turn_axis(rng.normal(size=3), rng.normal(size=3), n)
+    R3 = np.empty((3, 3))
+    axis_rotation(abs(theta) % np.pi, n, R3)
+    np.testing.assert_allclose(R3, integrate_rotation(np.eye(3)[None], n[None], abs(theta) % np.pi)[0], atol=1e-12)

@@ -134,7 +134,7 @@ class Controller:
             out, rows = np.empty(lay.n_vars - 1), np.empty((2, lay.n_rows), dtype=np.bool_)
             nrisk = obs.neighbor_risk if obs.neighbor_risk is not None else _NO_RISK
             args = (g, obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, nx, obs.neighbor_radius, obs.neighbor_u,
-                    nrisk, ox, obs.obstacle_radius, ACTIVE_TOL, out, rows)
+                    nrisk, ox, obs.obstacle_radius, obs.obstacle_u, ACTIVE_TOL, out, rows)
             entry = self._entry.get(d)
             if entry is None:
                 entry = self._entry[d] = kernel.entry_point(kernel.single, args)

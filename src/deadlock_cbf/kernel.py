@@ -161,11 +161,12 @@ def risks(g: Any, obs: ObsArrays) -> np.ndarray:
 
 
 @njit(cache=True)
-def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, tol, out, rows):
+def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, oou, tol, out, rows):
     """One agent's command from its own observation arrays: rows, solve, active rows and the Remark 3 fallback.
 
     u (d,) and ω (k,) go into ``out`` (d + k,), the active and the present rows into ``rows`` (2, m);
-    returns (δ, ζ, R, fallback, status).  ``nrisk`` is empty when no risk was broadcast.
+    returns (δ, ζ, R, fallback, status).  ``nrisk`` is empty when no risk was broadcast; ``oou`` (M, d) are the
+    obstacles' velocities (zero when static).
     """
     d = x.shape[0]
     kn = nx.shape[0]
@@ -185,8 +186,7 @@ def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, tol, out,
             static[0, j] = j >= kn
             for a in range(d):
                 other_x[0, j, a] = src[a]
-                if j < kn:
-                    other_u[0, j, a] = nu[j, a]
+                other_u[0, j, a] = nu[j, a] if j < kn else oou[j - kn, a]
     if nrisk.shape[0] == kn:
         for j in range(kn):
             risk[0, j] = nrisk[j]

@@ -125,6 +125,9 @@ class Observation:
         neighbor_risk: their broadcast risk R_j (K,), needed for ``responsibility="risk"``.
         obstacle_x: sensed static obstacles' centres (M, d).
         obstacle_radius: their radii (M,).
+        obstacle_u: their velocities (M, d) [length/s]; zero (static) if not given.  A moving obstacle — a
+            person, a robot that does not cooperate — gets the whole responsibility (W = 1) with its velocity in
+            the CBF row: −∇hᵀu ≤ α h − ∇hᵀu_j.
     """
 
     x: Array
@@ -138,6 +141,7 @@ class Observation:
     neighbor_risk: Array | None = None
     obstacle_x: Array | None = None
     obstacle_radius: Array | None = None
+    obstacle_u: Array | None = None
 
     def __post_init__(self) -> None:
         x = as_array("x", self.x, (None,))
@@ -175,6 +179,8 @@ class Observation:
                         (ox.shape[0],))
         _check_radius("obstacle_radius", orad)
         set_(self, "obstacle_radius", orad)
+        set_(self, "obstacle_u", np.zeros((ox.shape[0], d)) if self.obstacle_u is None
+             else as_array("obstacle_u", self.obstacle_u, (ox.shape[0], d)))
 
 
 @dataclass
@@ -242,7 +248,6 @@ class ObservationBatch:
         """A batch of one agent (N = 1), without copying loops: the per-robot path."""
         nx, ox = np.asarray(o.neighbor_x), np.asarray(o.obstacle_x)  # arrays after Observation.__post_init__
         kn, km = nx.shape[0], ox.shape[0]
-        d = o.x.shape[0]
         risk = np.full(kn + km, np.nan)
         if o.neighbor_risk is not None:
             risk[:kn] = o.neighbor_risk
@@ -252,7 +257,7 @@ class ObservationBatch:
             x=o.x[None], goal=np.asarray(o.goal)[None], radius=np.array([o.radius]), Q=np.asarray(o.Q)[None],
             u_last=np.asarray(o.u_last)[None], other_x=np.concatenate([nx, ox])[None],
             other_radius=np.concatenate([np.asarray(o.neighbor_radius), np.asarray(o.obstacle_radius)])[None],
-            other_u=np.concatenate([np.asarray(o.neighbor_u), np.zeros((km, d))])[None], other_risk=risk[None],
+            other_u=np.concatenate([np.asarray(o.neighbor_u), np.asarray(o.obstacle_u)])[None], other_risk=risk[None],
             other_static=static[None], mask=np.ones((1, kn + km), dtype=bool),
         )
 
@@ -280,6 +285,7 @@ class ObservationBatch:
             other_x[i, kn:kn + km] = o.obstacle_x
             other_r[i, :kn] = o.neighbor_radius
             other_r[i, kn:kn + km] = o.obstacle_radius
+            other_u[i, kn:kn + km] = o.obstacle_u
             other_u[i, :kn] = o.neighbor_u
             if o.neighbor_risk is not None:
                 other_risk[i, :kn] = o.neighbor_risk
