@@ -46,3 +46,26 @@ def test_library_runs_measured_as_the_issue_reports():
     assert np.mean(s["omega_sign_changes_per_s"]) == pytest.approx(0.55, abs=0.05)
     assert np.mean(s["zigzag_share"]) == pytest.approx(0.064, abs=0.01)
     assert command_smoothness(simulate(builtin("paper-swap"), Controller("clf-cbf")))["zigzag_share"] == [0.0] * 4
+
+
+def test_separations_by_grid_search_equal_all_pairs(base):
+    """min separation and collision count from the per-step grid search equal the all-pairs computation, also
+    for far-apart agents (the reach widens) and for overlaps designed into the record."""
+    from deadlock_cbf.metrics import separations
+
+    rng = np.random.default_rng(0)
+    for spread, n in ((3.0, 12), (400.0, 5)):
+        x = rng.uniform(-spread, spread, (6, n, 2))
+        radii = rng.uniform(0.5, 2.0, n)
+        starts = np.arange(n)[:, None] * [10.0, 0.0]
+        sc = type(base.scenario)(name="s", starts=starts, goals=starts + [0.0, 50.0], radii=radii,
+                      obstacles_x=np.array([[5.0, -20.0]]), obstacles_r=np.array([0.7]))
+        x[2:4, 0] = [5.0, -20.5]  # agent 0 overlaps the obstacle for two steps
+        gaps = np.linalg.norm(x[:, :, None] - x[:, None], axis=-1) - (radii[:, None] + radii[None])
+        gaps[:, np.arange(n), np.arange(n)] = np.inf
+        og = np.linalg.norm(x - [5.0, -20.0], axis=-1) - (radii + 0.7)
+        traj = dataclasses.replace(base, scenario=sc, x=x)
+        want_min = min(gaps.min(), og.min())
+        want_hits = int(np.triu((gaps < -1e-6).any(axis=0), 1).sum() + (og < -1e-6).any(axis=0).sum())
+        got_min, got_hits = separations(traj)
+        assert got_min == pytest.approx(want_min, abs=1e-12) and got_hits == want_hits

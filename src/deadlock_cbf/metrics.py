@@ -33,21 +33,43 @@ def distance_to_goal(traj: Trajectory) -> Array:
     return np.linalg.norm(traj.x - traj.scenario.goals[None], axis=-1)
 
 
-def separations(traj: Trajectory) -> tuple[Array, Array]:
-    """Minimum-over-time separation of every agent pair (N, N) (inf on the diagonal) and agent–obstacle (N, M)."""
+def separations(traj: Trajectory) -> tuple[float, int]:
+    """(minimum over time of centre distance − radius sum over agent pairs and agent–obstacle pairs, number of
+    such pairs that ever overlap by more than :data:`COLLISION_TOL`).
+
+    Each step's candidates come from the grid search (:func:`deadlock_cbf.spatial.within_reach`): O(N·k) per
+    step, never all pairs.  The reach starts at twice the largest radius (every pair with a gap up to that radius
+    is found) and widens only if no pair at all came that close during the run.
+    """
+    from .spatial import within_reach
+
     sc = traj.scenario
-    r = sc.control_radii
-    n = sc.n_agents
-    pair = np.full((n, n), np.inf)
-    for i in range(n):  # O(N) memory per row: fine for long runs of many agents
-        dist = np.linalg.norm(traj.x[:, i:i + 1] - traj.x, axis=-1) - (r[i] + r)[None]
-        pair[i] = dist.min(axis=0)
-        pair[i, i] = np.inf
-    obst = np.full((n, sc.obstacles_x.shape[0]), np.inf)
-    if sc.obstacles_x.shape[0]:
-        d = np.linalg.norm(traj.x[:, :, None] - sc.obstacles_x[None, None], axis=-1)
-        obst = (d - (r[:, None] + sc.obstacles_r[None])[None]).min(axis=0)
-    return pair, obst
+    r = np.ascontiguousarray(sc.control_radii, dtype=float)
+    ox = np.ascontiguousarray(sc.obstacles_x, dtype=float).reshape(-1, sc.dim)
+    orad = np.ascontiguousarray(sc.obstacles_r, dtype=float)
+    extent = float(np.ptp(traj.x.reshape(-1, sc.dim), axis=0).max()) + 2.0 * float(r.max())
+    reach = 2.0 * float(r.max())
+    while True:
+        best, hits = np.inf, set()
+        for xk in traj.x:
+            xk = np.ascontiguousarray(xk)
+            for centres, radii, self_search, tag in ((xk, r, True, 0), (ox, orad, False, 1)):
+                if centres.shape[0] == 0 or (self_search and xk.shape[0] < 2):
+                    continue
+                near = within_reach(xk, centres, radii, reach, self_search)
+                i_idx = np.repeat(np.arange(xk.shape[0]), near.shape[1])
+                j_idx = near.ravel()
+                keep = j_idx >= 0
+                i_idx, j_idx = i_idx[keep], j_idx[keep]
+                if i_idx.size == 0:
+                    continue
+                gap = np.linalg.norm(xk[i_idx] - centres[j_idx], axis=-1) - (r[i_idx] + radii[j_idx])
+                best = min(best, float(gap.min()))
+                for i, j in zip(i_idx[gap < -COLLISION_TOL], j_idx[gap < -COLLISION_TOL]):
+                    hits.add((tag, min(i, j), max(i, j)) if tag == 0 else (tag, i, j))
+        if np.isfinite(best) or reach > extent:
+            return best, len(hits)
+        reach *= 4.0
 
 
 def _time_to_goal(dist: Array, tol: float, dt: float) -> list[float | None]:
@@ -69,11 +91,7 @@ def compute_metrics(traj: Trajectory, **meta: Any) -> dict[str, Any]:
     dist = distance_to_goal(traj)
     tol = sc.tolerance
     reached = dist[-1] <= tol
-    pair, obst = separations(traj)
-    finite_pair = pair[np.isfinite(pair)]
-    seps = np.concatenate([finite_pair, obst.ravel()])
-    min_sep = float(seps.min()) if seps.size else float("inf")
-    collisions = int((np.triu(pair, 1) < -COLLISION_TOL).sum() + (obst < -COLLISION_TOL).sum())
+    min_sep, collisions = separations(traj)
     mean_dist = dist.mean(axis=1)
     window = min(traj.steps, max(20, traj.steps // 5))
     progress = mean_dist[-window - 1] - mean_dist[-1]
