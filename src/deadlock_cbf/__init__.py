@@ -5,6 +5,7 @@ Multi-agent Systems via CBF-inspired Risk Measurement" (ICRA 2025).
 """
 
 from . import _numba_cache  # noqa: F401 - first: the cache locators must exist before any compiled function
+from .agent import Agent, Broadcast
 from .builtins import BUILTINS, builtin
 from .controller import METHODS, Command, CommandBatch, Controller
 from .errors import (
@@ -24,6 +25,8 @@ from .simulator import Trajectory, simulate, simulate_many
 __version__ = "0.1.0"
 
 __all__ = [
+    "Agent",
+    "Broadcast",
     "BUILTINS",
     "DEFAULT_PRESET",
     "METHODS",
