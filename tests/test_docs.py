@@ -10,11 +10,12 @@ import pytest
 
 import deadlock_cbf.controller
 import deadlock_cbf.params
+import deadlock_cbf.safety_filter
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-@pytest.mark.parametrize("module", [deadlock_cbf.controller, deadlock_cbf.params])
+@pytest.mark.parametrize("module", [deadlock_cbf.controller, deadlock_cbf.params, deadlock_cbf.safety_filter])
 def test_docstring_examples(module):
     result = doctest.testmod(module)
     assert result.failed == 0 and result.attempted > 0

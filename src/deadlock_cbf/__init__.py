@@ -19,6 +19,7 @@ from .errors import (
 from .metrics import compute_metrics
 from .observation import Observation, ObservationBatch
 from .params import DEFAULT_PRESET, PARAM_DOCS, PRESETS, Params, preset
+from .safety_filter import SafetyFilter
 from .scenarios import Scenario, load_scenario
 from .simulator import Trajectory, simulate, simulate_many
 
@@ -42,6 +43,7 @@ __all__ = [
     "Observation",
     "ObservationBatch",
     "Params",
+    "SafetyFilter",
     "Scenario",
     "ScenarioError",
     "SolverNotFoundError",

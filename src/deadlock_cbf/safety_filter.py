@@ -1,0 +1,78 @@
+"""A safety filter for a user's own controller, planner or learned policy.
+
+Given a reference command u_ref, each agent solves
+
+    min ‖u − u_ref‖²   s.t.   −∇h_ijᵀu ≤ W_i α h_ij (− ∇h_ijᵀu_j for a moving obstacle)  ∀ sensed j      (Eq. 20b)
+                              ±u_l ≤ u_max                                                 (input bounds)
+
+with the same barrier rows (and responsibility shares) as the controllers — built by the formulation's compiled
+kernel — and nothing else: no CLF, no rotation, no formulation rows.  Where u_ref already satisfies every row the
+output is u_ref exactly (the QP's unconstrained minimum); otherwise it is the closest safe command.  An infeasible
+QP gets the least-violation command of :mod:`deadlock_cbf.fallback`.
+
+Example:
+    >>> from deadlock_cbf import Observation
+    >>> from deadlock_cbf.safety_filter import SafetyFilter
+    >>> obs = Observation(x=[0.0, 0.0], goal=[9.0, 0.0], radius=1.0, Q=0.0, neighbor_x=[[3.0, 0.0]],
+    ...                   neighbor_radius=[1.0])
+    >>> SafetyFilter().filter(obs, [0.1, 0.0]).tolist()   # already safe: unchanged
+    [0.1, 0.0]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .controller import Controller
+from .errors import InvalidInputError
+from .fallback import least_violation
+from .observation import Observation, ObservationBatch, as_array
+from .params import Params
+from .qp import QPBatch
+from .solvers import INFEASIBLE, OPTIMAL, solve_batch
+
+__all__ = ["SafetyFilter"]
+
+Array = NDArray[np.float64]
+
+
+class SafetyFilter:
+    """The closest safe command to a reference, agent by agent (module docstring).
+
+    Args:
+        params: parameters (the barrier's α, the responsibility rule, u_max, margin, sensing; default Params()).
+        solver: QP backend name.
+    """
+
+    def __init__(self, params: Params | None = None, *, solver: str = "numba") -> None:
+        self.controller = Controller("clf-cbf", params, solver=solver)
+
+    def filter(self, obs: Observation, u_ref: ArrayLike) -> Array:
+        """One robot's safe command (d,) from its observation and its reference command u_ref (d,)."""
+        if not isinstance(obs, Observation):
+            raise InvalidInputError(f"filter() takes an Observation. Got: {type(obs).__name__}")
+        return self.filter_batch(ObservationBatch.single(obs), np.asarray(u_ref, dtype=float)[None])[0]
+
+    def filter_batch(self, obs: ObservationBatch, u_ref: ArrayLike) -> Array:
+        """Safe commands (N, d) of N agents from their observations and reference commands u_ref (N, d)."""
+        ref = as_array("u_ref", u_ref, (obs.n_agents, obs.dim))
+        qp = self.qp(obs, ref)
+        sol = solve_batch(qp, self.controller.solver)
+        bad = np.flatnonzero(sol.status == INFEASIBLE)
+        if bad.size:
+            again = solve_batch(least_violation(qp, bad), self.controller.solver)
+            sol.z[bad[again.status == OPTIMAL]] = again.z[again.status == OPTIMAL]
+        return np.ascontiguousarray(sol.z[:, :obs.dim])
+
+    def qp(self, obs: ObservationBatch, u_ref: Array) -> QPBatch:
+        """The filter's QPs: the barrier and bound rows of the formulation's kernel, cost ‖u − u_ref‖²."""
+        qp = self.controller.build(obs)
+        lay, d = qp.layout, obs.dim
+        keep = np.zeros_like(qp.present)
+        keep[:, lay.cbf], keep[:, lay.bounds] = qp.present[:, lay.cbf], qp.present[:, lay.bounds]
+        qp.present = keep
+        qp.H_diag[:, :d] = 2.0
+        qp.f = np.zeros_like(qp.f)
+        qp.f[:, :d] = -2.0 * u_ref
+        return qp
