@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .commands import Command
-from .controller import CommandBatch, Controller
+from .controller import Controller
 from .equations.so import turn_axis
 from .errors import InvalidInputError
 from .observation import Observation, as_array
@@ -92,12 +92,9 @@ class Agent:
             raise InvalidInputError(f"dt must be a positive number of seconds. Got dt={dt!r}")
         obs = self.observe(x, neighbors, obstacle_x, obstacle_radius, obstacle_u)
         cmd = self.controller.command(obs)
-        batch = CommandBatch(u=cmd.u[None], omega=cmd.omega[None], delta=np.array([cmd.delta]),
-                             zeta=np.array([cmd.zeta]), risk=np.array([cmd.risk]), fallback=np.array([cmd.fallback]),
-                             status=np.zeros(1, dtype=int), row_active=cmd.row_active[None],
-                             row_present=cmd.row_present[None], layout=cmd.layout,
-                             axis=_axis(obs, self.goal.shape[0]))
-        self.Q = self.controller.next_rotation(self.Q[None], batch, float(dt))[0]
+        ctl = self.controller
+        self.Q = ctl.formulation.next_rotation(ctl.params, ctl.method, self.Q[None], cmd.omega[None],
+                                               _axis(obs, self.goal.shape[0]), float(dt))[0]
         self.u_broadcast = self.controller.broadcast_velocity(self.u_broadcast[None], cmd.u[None], float(dt))[0]
         self.last = cmd
         return cmd
@@ -109,10 +106,9 @@ class Agent:
                          radius=self.radius)
 
 
-def _axis(obs: Observation, d: int) -> Array | None:
-    """In 3D, the turning axis the kernel used this cycle (a scalar-rate formulation's ω is rate · axis)."""
-    if d != 3:
-        return None
-    axis = np.empty(3)
-    turn_axis(obs.x, obs.goal, axis)
+def _axis(obs: Observation, d: int) -> Array:
+    """(1, 3): in 3D the turning axis the kernel used this cycle (a scalar-rate formulation's ω is rate · axis)."""
+    axis = np.zeros(3)
+    if d == 3:
+        turn_axis(obs.x, obs.goal, axis)
     return axis[None]

@@ -29,12 +29,12 @@ from numpy.typing import NDArray
 from . import kernel
 from .commands import Command, CommandBatch
 from .errors import InvalidInputError, InvalidParameterError
-from .fallback import RELAXED, commands_from, least_violation
+from .fallback import commands_from, relax_infeasible
 from .formulations import FORMULATIONS, Formulation
 from .observation import Observation, ObservationBatch
 from .params import Params
 from .qp import QPBatch, RowLayout
-from .solvers import ACTIVE_TOL, FAILED, INFEASIBLE, OPTIMAL, QPSolution, get_backend, solution_from, solve_batch
+from .solvers import ACTIVE_TOL, FAILED, INFEASIBLE, QPSolution, get_backend, solution_from, solve_batch
 
 __all__ = ["METHODS", "Controller", "CommandBatch", "Command"]
 
@@ -162,13 +162,7 @@ class Controller:
 
     def _relax(self, qp: QPBatch, sol: QPSolution) -> QPSolution:
         """The formulation's least-violation fallback for the agents whose QP is infeasible (if it has one)."""
-        bad = np.flatnonzero(sol.status == INFEASIBLE)
-        if not (bad.size and self.formulation.soft_fallback):
-            return sol
-        again = solve_batch(least_violation(qp, bad), self._solver)
-        ok = again.status == OPTIMAL
-        sol.z[bad[ok]], sol.status[bad[ok]], sol.active[bad] = again.z[ok], RELAXED, False
-        return sol
+        return relax_infeasible(qp, sol, self._solver) if self.formulation.soft_fallback else sol
 
     def build(self, obs: ObservationBatch) -> QPBatch:
         """Every agent's QP (rows, cost, ζ, R) without solving it."""

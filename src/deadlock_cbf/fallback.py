@@ -14,12 +14,17 @@ from it as far as the others allow.  Such agents report ``fallback`` (status REL
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numba import njit
 
 from .qp import QPBatch
 
-__all__ = ["commands_from", "least_violation", "RELAXED", "RELAX_WEIGHT"]
+if TYPE_CHECKING:
+    from .solvers import QPSolution
+
+__all__ = ["commands_from", "least_violation", "relax_infeasible", "RELAXED", "RELAX_WEIGHT"]
 
 _OPT = 0
 #: status of a command from the least-violation fallback (after OPTIMAL 0, INFEASIBLE 1, FAILED 2)
@@ -46,6 +51,19 @@ def least_violation(qp: QPBatch, idx: np.ndarray) -> QPBatch:
     H = qp.H_diag[idx].copy()
     H[:, :d], H[:, nv - 1] = 2.0, 2.0 * RELAX_WEIGHT
     return QPBatch(H_diag=H, f=np.zeros_like(H), A=A, b=b, present=present, layout=lay)
+
+
+def relax_infeasible(qp: QPBatch, sol: QPSolution, solver: str) -> QPSolution:
+    """``sol`` with every infeasible agent's solution replaced by its least-violation command (status RELAXED,
+    no active rows), solved by ``solver``."""
+    from .solvers import INFEASIBLE, OPTIMAL, solve_batch
+
+    bad = np.flatnonzero(sol.status == INFEASIBLE)
+    if bad.size:
+        again = solve_batch(least_violation(qp, bad), solver)
+        ok = again.status == OPTIMAL
+        sol.z[bad[ok]], sol.status[bad[ok]], sol.active[bad] = again.z[ok], RELAXED, False
+    return sol
 
 
 @njit(cache=True)

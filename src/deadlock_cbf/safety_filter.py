@@ -26,11 +26,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from .controller import Controller
 from .errors import InvalidInputError
-from .fallback import least_violation
+from .fallback import relax_infeasible
 from .observation import Observation, ObservationBatch, as_array
 from .params import Params
 from .qp import QPBatch
-from .solvers import INFEASIBLE, OPTIMAL, solve_batch
+from .solvers import solve_batch
 
 __all__ = ["SafetyFilter"]
 
@@ -58,11 +58,7 @@ class SafetyFilter:
         """Safe commands (N, d) of N agents from their observations and reference commands u_ref (N, d)."""
         ref = as_array("u_ref", u_ref, (obs.n_agents, obs.dim))
         qp = self.qp(obs, ref)
-        sol = solve_batch(qp, self.controller.solver)
-        bad = np.flatnonzero(sol.status == INFEASIBLE)
-        if bad.size:
-            again = solve_batch(least_violation(qp, bad), self.controller.solver)
-            sol.z[bad[again.status == OPTIMAL]] = again.z[again.status == OPTIMAL]
+        sol = relax_infeasible(qp, solve_batch(qp, self.controller.solver), self.controller.solver)
         return np.ascontiguousarray(sol.z[:, :obs.dim])
 
     def qp(self, obs: ObservationBatch, u_ref: Array) -> QPBatch:
