@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from conftest import random_params
-from deadlock_cbf import Controller, InvalidInputError, builtin, simulate
-from deadlock_cbf.agent import Agent
+from deadlock_cbf import Controller, InvalidInputError, Params, builtin, simulate
+from deadlock_cbf.agent import Agent, Broadcast
 
 
 @pytest.mark.parametrize("name, n, formulation", [
@@ -43,3 +43,21 @@ def test_agent_errors():
         Agent(Controller(), goal=[1.0, 0.0], radius=0.0)
     with pytest.raises(InvalidInputError, match="dt must be"):
         Agent(Controller(), goal=[1.0, 0.0], radius=1.0).step([0.0, 0.0], dt=0.0)
+
+
+def test_pressed_broadcast_is_a_moving_obstacle():
+    """A neighbour that broadcast ``pressed`` (its last command a fallback, ``u`` the velocity it applied) is taken
+    with the whole barrier: the one-robot command equals the batch path's with :func:`pressed_neighbours`."""
+    from deadlock_cbf.sensing import gather, pressed_neighbours, sensed
+
+    ctl = Controller("adaptive", Params(alpha=0.6, gamma=1.7))
+    agent = Agent(ctl, goal=[0.0, 0.0], radius=1.0)
+    b = Broadcast(x=np.array([2.3, 0.0]), u=np.array([-1.5, 0.0]), risk=0.4, radius=1.0, pressed=True)
+    u = agent.step([0.0, 0.0], neighbors=[b], dt=0.05).u
+    x = np.array([[0.0, 0.0], [2.3, 0.0]])
+    nb, ob = sensed(x, np.ones(2), None)
+    obs = gather(x, x.copy(), np.ones(2), np.broadcast_to(np.eye(2), (2, 2, 2)).copy(), np.zeros((2, 2)), nb, ob)
+    ref = ctl.command_batch(pressed_neighbours(obs, nb, np.array([False, True]), np.array([[0, 0], [-1.5, 0.0]])))
+    np.testing.assert_allclose(u, ref.u[0], atol=1e-9)
+    assert u[0] < -1.0
+    assert not agent.broadcast([0.0, 0.0]).pressed

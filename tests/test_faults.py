@@ -124,3 +124,61 @@ def test_moving_obstacle_in_the_per_robot_api():
     static = Observation(x=[0.0, 0.0], goal=[10.0, 0.0], radius=1.0, Q=0.0, obstacle_x=[[4.0, 0.5]],
                          obstacle_radius=[1.0])
     assert not np.allclose(ctl.command(static).u, one.u)
+
+
+def test_squeezed_agent_relaxes_the_neighbour_row_more_than_the_intruder_row():
+    """Trapped between a non-cooperative robot (firm, W = 1) and a cooperative neighbour: the least-violation
+    command violates the neighbour's row FIRM_RATIO times more than the intruder's (both in length/s)."""
+    from deadlock_cbf.fallback import FIRM_RATIO
+    from deadlock_cbf.sensing import observe
+
+    p = Params(alpha=0.7, gamma=1.3, margin=0.0)
+    x = np.array([[0.0, 0.0], [2.05, 0.0], [-2.1, 0.0]])
+    obs = observe(x, np.array([[0.0, 10.0], [-20.0, 0.0], [-2.1, 0.0]]), np.ones(3),
+                  np.broadcast_to(np.eye(2), (3, 2, 2)).copy(), np.array([[0.0, 0.0], [-3.0, 0.0], [0, 0]]))
+    obs.other_static[0, 0] = True  # agent 0's first slot: the intruder (agent 1)
+    ctl = Controller("adaptive", p)
+    cmd, qp = ctl.command_batch(obs)[0], ctl.build(obs)
+    assert cmd.fallback
+    rows = qp.A[0, qp.layout.cbf, :2]
+    viol = (rows @ cmd.u - qp.b[0, qp.layout.cbf]) / np.linalg.norm(rows, axis=1)
+    assert viol[0] > 0 and viol[1] > 0
+    assert viol[1] == pytest.approx(FIRM_RATIO * viol[0], rel=1e-4)
+
+
+def test_pressed_neighbour_makes_room():
+    """A neighbour that broadcast "pressed" (its last command was a fallback) is sensed with full responsibility
+    and the velocity it applied: an agent at its goal moves out of the way at that speed, where with the equal
+    split it would not move."""
+    from deadlock_cbf.sensing import gather, pressed_neighbours, sensed
+
+    p = Params(alpha=0.6, gamma=1.7)
+    x = np.array([[0.0, 0.0], [2.3, 0.0]])
+    goals, radii = x.copy(), np.ones(2)
+    nb, ob = sensed(x, radii, None, None, None)
+    obs = gather(x, goals, radii, np.broadcast_to(np.eye(2), (2, 2, 2)).copy(), np.zeros((2, 2)), nb, ob)
+    applied = np.array([[0.0, 0.0], [-1.5, 0.0]])
+    ctl = Controller("adaptive", p)
+    calm = ctl.command_batch(obs).u[0]
+    assert np.linalg.norm(calm) < 1e-6
+    pressed = pressed_neighbours(obs, nb, np.array([False, True]), applied)
+    assert pressed.other_static[0, 0] and not pressed.other_static[1, 0]
+    u = ctl.command_batch(pressed).u[0]
+    h = 2.3**2 - 4.0
+    # the whole barrier with the pressed agent's velocity: 2 (x0 - x1)·(u0 - u1) >= -α h
+    assert 2.0 * (x[0] - x[1]) @ (u - applied[1]) >= -p.alpha * h - 1e-7
+    assert u[0] < -1.0
+
+
+def test_noise_and_intruder_squeeze_stays_safe():
+    """The fault campaign's worst cell before the pressed broadcast: circle swap of 8, sensing noise 1 % of r and a
+    robot heading straight to its goal; agent 2 is squeezed between it and agent 1 for ~65 steps (it overlapped
+    the intruder by 0.086 when the fallback relaxed every row alike, agent 1 by 0.047 with firm rows alone)."""
+    from deadlock_cbf import preset
+
+    faults = Faults(sensing_noise=0.02, noncooperative={3: "straight"}, seed=4)
+    traj = simulate(builtin("circle-swap", 8).perturbed(4), Controller("adaptive", preset("roundabout").replace(
+        margin=0.04)), steps=800, stop_when_settled=True, faults=faults)
+    m = compute_metrics(traj)
+    assert m["fallbacks"] > 0 and m["collisions"] == 0, m["min_separation"]
+    assert m["all_reached"]

@@ -46,6 +46,9 @@ class Broadcast(NamedTuple):
     u: Array  #: (d,) broadcast velocity [length/s]
     risk: float  #: its risk R_i (NaN before its first command)
     radius: float  #: its safety radius [length]
+    #: its last command was a fallback (it could not keep its half of a barrier); ``u`` is then the velocity it
+    #: applied, and the receivers take the whole barrier (:func:`~deadlock_cbf.sensing.pressed_neighbours`)
+    pressed: bool = False
 
 
 class Agent:
@@ -109,8 +112,12 @@ class Agent:
                 self.limits, self.dynamics, dt, u_prev=self.u_applied[None], pose=self._pose(heading),
                 vw_prev=self.vw[None], projection_distance=self.projection_distance or 0.0,
                 mapping=self.unicycle_mapping))
-        nb = list(neighbors)
+        nb = [b for b in neighbors if not b.pressed]
         risk = [b.risk for b in nb]
+        pressed = [b for b in neighbors if b.pressed]  # sensed as moving obstacles (W = 1) with their velocity
+        if pressed:
+            obstacle_x, obstacle_radius, obstacle_u = _with_pressed(d, pressed, obstacle_x, obstacle_radius,
+                                                                    obstacle_u)
         return Observation(  # the Observation validates and converts every array
             x=x, goal=self.goal, radius=self.radius, Q=self.Q, u_last=self.u_broadcast,  # type: ignore[arg-type]
             neighbor_x=np.array([b.x for b in nb], dtype=float).reshape(-1, d),
@@ -152,10 +159,23 @@ class Agent:
         return cmd
 
     def broadcast(self, x: ArrayLike) -> Broadcast:
-        """The message for the neighbours: position ``x``, broadcast velocity, risk of the last command, radius."""
+        """The message for the neighbours: position ``x``, broadcast velocity, risk of the last command, radius,
+        and whether that command was a least-violation fallback (then ``u`` is the velocity it applied)."""
         risk = float("nan") if self.last is None else float(self.last.risk)
-        return Broadcast(x=as_array("x", x, self.goal.shape), u=self.u_broadcast.copy(), risk=risk,
-                         radius=self.radius)
+        pressed = bool(self.last is not None and self.last.fallback and self.controller.formulation.soft_fallback)
+        u = self.u_applied if pressed else self.u_broadcast
+        return Broadcast(x=as_array("x", x, self.goal.shape), u=u.copy(), risk=risk, radius=self.radius,
+                         pressed=pressed)
+
+
+def _with_pressed(d: int, pressed: Sequence[Broadcast], obstacle_x: ArrayLike | None,
+                  obstacle_radius: ArrayLike | None, obstacle_u: ArrayLike | None) -> tuple[Array, Array, Array]:
+    """The sensed obstacles followed by the pressed neighbours (as moving obstacles with their velocity)."""
+    ox = np.zeros((0, d)) if obstacle_x is None else np.asarray(obstacle_x, dtype=float).reshape(-1, d)
+    orad = np.zeros(0) if obstacle_radius is None else np.asarray(obstacle_radius, dtype=float).reshape(-1)
+    ou = np.zeros_like(ox) if obstacle_u is None else np.asarray(obstacle_u, dtype=float).reshape(-1, d)
+    return (np.vstack([ox, [b.x for b in pressed]]), np.concatenate([orad, [b.radius for b in pressed]]),
+            np.vstack([ou, [b.u for b in pressed]]))
 
 
 def _axis(obs: Observation, d: int) -> Array:

@@ -158,13 +158,15 @@ class Controller:
         if self._solver == "numba":
             arrays, z, lam, status = kernel.rows_and_solve(g, obs.arrays(), lay.n_rows, lay.n_vars)
             qp = _batch(arrays, lay)
-            return self.commands(qp, self._relax(qp, solution_from(qp, z, lam, status)))
+            return self.commands(qp, self._relax(qp, solution_from(qp, z, lam, status), obs))
         qp = _batch(kernel.rows_only(g, obs.arrays(), lay.n_rows, lay.n_vars), lay)
-        return self.commands(qp, self._relax(qp, solve_batch(qp, self._solver)))
+        return self.commands(qp, self._relax(qp, solve_batch(qp, self._solver), obs))
 
-    def _relax(self, qp: QPBatch, sol: QPSolution) -> QPSolution:
+    def _relax(self, qp: QPBatch, sol: QPSolution, obs: ObservationBatch) -> QPSolution:
         """The formulation's least-violation fallback for the agents whose QP is infeasible (if it has one)."""
-        return relax_infeasible(qp, sol, self._solver) if self.formulation.soft_fallback else sol
+        if not self.formulation.soft_fallback:
+            return sol
+        return relax_infeasible(qp, sol, self._solver, obs.other_static & obs.mask)
 
     def build(self, obs: ObservationBatch) -> QPBatch:
         """Every agent's QP (rows, cost, ζ, R) without solving it."""

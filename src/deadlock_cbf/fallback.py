@@ -9,7 +9,14 @@ A formulation may ask for the *least-violation* fallback instead (the roundabout
 re-solved with every CBF row relaxed by one shared slack σ ≥ 0 in its own units (−n̂_jᵀu ≤ b_j/‖a_j‖ + σ, n̂_j the
 unit row), the input bounds kept hard, at the cost ‖u‖² + q‖ω‖² + M σ² (M = :data:`RELAX_WEIGHT`): the command
 that violates the worst CBF row least.  Stopping (u = 0) is no escape from a moving obstacle; this moves away
-from it as far as the others allow.  Such agents report ``fallback`` (status RELAXED), ω = 0 and δ = NaN.
+from it as far as the others allow.  Rows against what never gives way — obstacles and agents that do not
+cooperate (``firm`` slots, W = 1) — are relaxed by σ/:data:`FIRM_RATIO` only: a cooperative neighbour can make
+room, an obstacle or an intruder does not, so the violation goes where it can be absorbed.  Such agents report
+``fallback`` (status RELAXED), ω = 0 and δ = NaN, and broadcast it ("pressed"): at the next step their
+neighbours take the whole pair's barrier with the velocity the pressed agent applied
+(:func:`~deadlock_cbf.sensing.pressed_neighbours`) and make room.  Together these took the fault campaign's
+squeeze of an agent between a non-cooperative robot and its neighbours under sensing noise from an overlap of
+4 % of the radius to none (benchmarks/faults.py).
 
 A robot profile's limit rows (:mod:`deadlock_cbf.limits`) stay hard in both: the least-violation QP keeps them,
 and a stop the limits do not allow (an acceleration bound) becomes the command closest to u = 0 within them —
@@ -28,18 +35,22 @@ from .qp import QPBatch
 if TYPE_CHECKING:
     from .solvers import QPSolution
 
-__all__ = ["commands_from", "least_violation", "relax_infeasible", "within_limits", "RELAXED", "RELAX_WEIGHT"]
+__all__ = ["commands_from", "least_violation", "relax_infeasible", "within_limits", "RELAXED", "RELAX_WEIGHT",
+           "FIRM_RATIO"]
 
 _OPT = 0
 #: status of a command from the least-violation fallback (after OPTIMAL 0, INFEASIBLE 1, FAILED 2)
 RELAXED = 3
 #: weight M of the shared slack σ² of the least-violation fallback (σ and u in length/s)
 RELAX_WEIGHT = 1e4
+#: how many times less a firm row (an obstacle's, a non-cooperative agent's) is relaxed than a neighbour's
+FIRM_RATIO = 10.0
 
 
-def least_violation(qp: QPBatch, idx: np.ndarray) -> QPBatch:
-    """The least-violation QPs of agents ``idx`` of ``qp`` (module docstring): CBF rows relaxed by σ, input bounds
-    and robot limits hard, σ ≥ 0 in the CLF row's slot; CLF, auxiliary and formulation rows dropped."""
+def least_violation(qp: QPBatch, idx: np.ndarray, firm: np.ndarray | None = None) -> QPBatch:
+    """The least-violation QPs of agents ``idx`` of ``qp`` (module docstring): CBF rows relaxed by σ (the firm
+    slots, ``firm`` (N, K) bool, by σ/FIRM_RATIO), input bounds and robot limits hard, σ ≥ 0 in the CLF row's slot;
+    CLF, auxiliary and formulation rows dropped."""
     lay = qp.layout
     d, nv = lay.dim, lay.n_vars
     A = np.zeros((idx.size, lay.n_rows, nv))
@@ -48,6 +59,8 @@ def least_violation(qp: QPBatch, idx: np.ndarray) -> QPBatch:
     cbf = lay.cbf
     A[:, cbf, :d] = qp.A[idx][:, cbf, :d]
     A[:, cbf, nv - 1] = -np.linalg.norm(qp.A[idx][:, cbf, :d], axis=-1)
+    if firm is not None:
+        A[:, cbf, nv - 1] /= np.where(firm[idx], FIRM_RATIO, 1.0)
     b[:, cbf], present[:, cbf] = qp.b[idx][:, cbf], qp.present[idx][:, cbf]
     for hard in (lay.bounds, lay.limits):
         A[:, hard], b[:, hard] = qp.A[idx][:, hard], qp.b[idx][:, hard]
@@ -58,14 +71,14 @@ def least_violation(qp: QPBatch, idx: np.ndarray) -> QPBatch:
     return QPBatch(H_diag=H, f=np.zeros_like(H), A=A, b=b, present=present, layout=lay)
 
 
-def relax_infeasible(qp: QPBatch, sol: QPSolution, solver: str) -> QPSolution:
+def relax_infeasible(qp: QPBatch, sol: QPSolution, solver: str, firm: np.ndarray | None = None) -> QPSolution:
     """``sol`` with every infeasible agent's solution replaced by its least-violation command (status RELAXED,
-    no active rows), solved by ``solver``."""
+    no active rows), solved by ``solver``; ``firm`` (N, K): the slots of obstacles and non-cooperative agents."""
     from .solvers import INFEASIBLE, OPTIMAL, solve_batch
 
     bad = np.flatnonzero(sol.status == INFEASIBLE)
     if bad.size:
-        again = solve_batch(least_violation(qp, bad), solver)
+        again = solve_batch(least_violation(qp, bad, firm), solver)
         ok = again.status == OPTIMAL
         sol.z[bad[ok]], sol.status[bad[ok]], sol.active[bad] = again.z[ok], RELAXED, False
     return sol

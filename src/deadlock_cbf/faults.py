@@ -100,9 +100,11 @@ class Channel:
                 raise ScenarioError(f"faults name agent {agent}, but the scenario has {n} agents")
         self.f = faults
         self.rng = np.random.default_rng(faults.seed)
-        self.history: list[tuple[Array, Array]] = []  # broadcasts sent, oldest first (at most delay + 1 kept)
+        self.history: list[tuple[Array, Array, NDArray[np.bool_], Array]] = []  # broadcasts sent, oldest first
         self.received_u = np.zeros((n, d))
         self.received_risk = np.full(n, np.nan)
+        self.received_pressed = np.zeros(n, dtype=bool)  #: the senders' "pressed" flags (their last fallback)
+        self.received_applied = np.zeros((n, d))  #: the velocities pressed senders applied
         self.age = np.zeros(n, dtype=np.int64)
         self.uncontrolled = np.zeros(n, dtype=bool)
         self.uncontrolled[list(faults.noncooperative)] = True
@@ -120,11 +122,13 @@ class Channel:
         n = self.received_u.shape[0]
         arrived = np.zeros(n, dtype=bool)
         if len(self.history) > self.f.delay:
-            u, risk = self.history[-1 - self.f.delay]
+            u, risk, pressed, applied = self.history[-1 - self.f.delay]
             arrived = (self.rng.uniform(size=n) >= self.f.loss) & ~self.dead(step - self.f.delay)
             self.received_u[arrived], self.received_risk[arrived] = u[arrived], risk[arrived]
+            self.received_pressed[arrived], self.received_applied[arrived] = pressed[arrived], applied[arrived]
         self.age = np.where(arrived, 0, self.age + 1)
-        self.received_u[self.age > self.f.stale_after] = 0.0
+        stale = self.age > self.f.stale_after
+        self.received_u[stale], self.received_pressed[stale] = 0.0, False
 
     def observe(self, obs: ObservationBatch, agents: NDArray[np.int_], true_u: Array) -> ObservationBatch:
         """Each observation with the faults applied: noisy centres, the margin, received broadcasts, and
@@ -164,6 +168,12 @@ class Channel:
         self.applied = u
         return u
 
-    def send(self, u_broadcast: Array, risk: Array) -> None:
-        self.history.append((u_broadcast.copy(), np.asarray(risk, dtype=float).copy()))
+    def send(self, u_broadcast: Array, risk: Array, pressed: NDArray[np.bool_] | None = None,
+             applied: Array | None = None) -> None:
+        """Every agent's broadcast of this step: velocity, risk and (with the velocity it applied) whether its
+        command was a fallback (:func:`~deadlock_cbf.sensing.pressed_neighbours`)."""
+        n = u_broadcast.shape[0]
+        flags = np.zeros(n, dtype=bool) if pressed is None else np.asarray(pressed, dtype=bool).copy()
+        applied = np.zeros_like(u_broadcast) if applied is None else np.asarray(applied, dtype=float).copy()
+        self.history.append((u_broadcast.copy(), np.asarray(risk, dtype=float).copy(), flags, applied))
         del self.history[:-(self.f.delay + 1)]

@@ -66,7 +66,8 @@ class SafetyFilter:
         ref = as_array("u_ref", u_ref, (obs.n_agents, obs.dim))
         qp = self.qp(obs, ref)
         solver = self.controller.solver
-        return self.controller.commands(qp, relax_infeasible(qp, solve_batch(qp, solver), solver))
+        firm = obs.other_static & obs.mask
+        return self.controller.commands(qp, relax_infeasible(qp, solve_batch(qp, solver), solver, firm))
 
     def qp(self, obs: ObservationBatch, u_ref: Array) -> QPBatch:
         """The filter's QPs: the barrier, bound and limit rows of the formulation's kernel, cost ‖u − u_ref‖²."""

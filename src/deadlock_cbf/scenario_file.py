@@ -19,13 +19,13 @@ from .errors import ScenarioError
 from .movers import mover_from_mapping
 from .scenarios import Scenario
 
-__all__ = ["from_mapping", "load_scenario", "MAX_YAML_BYTES"]
+__all__ = ["from_mapping", "load_scenario", "read_yaml", "MAX_YAML_BYTES"]
 
 Array = NDArray[np.float64]
 _TOP_KEYS = {"name", "description", "dt", "steps", "goal_tolerance", "dynamics", "projection_distance",
              "unicycle_mapping", "agents", "obstacles", "params", "preset", "faults", "robot", "length_unit",
-             "movers", "nominal"}
-_AGENT_KEYS = {"start", "goal", "radius", "heading", "robot"}
+             "movers", "nominal", "fleet"}
+_AGENT_KEYS = {"start", "goal", "radius", "heading", "robot", "name"}  # name, fleet: the runtime's (fleet files)
 _OBSTACLE_KEYS = {"center", "radius"}
 
 
@@ -151,14 +151,20 @@ class _StrictLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ign
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a YAML scenario file (UTF-8, at most :data:`MAX_YAML_BYTES`, no repeated keys)."""
+    return from_mapping(read_yaml(path), source=str(path))
+
+
+def read_yaml(path: str | Path, what: str = "scenario") -> Any:
+    """The parsed YAML document of ``path`` (UTF-8, at most :data:`MAX_YAML_BYTES`, no repeated keys)."""
     p = Path(path)
     if p.is_dir():
-        raise ScenarioError(f"{str(p)!r} is a folder; give a scenario file (.yaml) or a built-in name")
+        raise ScenarioError(f"{str(p)!r} is a folder; give a {what} file (.yaml)"
+                            + (" or a built-in name" if what == "scenario" else ""))
     if not p.is_file():
-        raise ScenarioError(f"scenario file not found: {str(p)!r}")
+        raise ScenarioError(f"{what} file not found: {str(p)!r}")
     size = p.stat().st_size
     if size > MAX_YAML_BYTES:
-        raise ScenarioError(f"{p}: {size} bytes is more than the {MAX_YAML_BYTES} a scenario file may have")
+        raise ScenarioError(f"{p}: {size} bytes is more than the {MAX_YAML_BYTES} a {what} file may have")
     try:
         text = p.read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -169,4 +175,4 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{p}: {exc}") from None
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{p}: not valid YAML: {exc}") from None
-    return from_mapping(data, source=str(p))
+    return data

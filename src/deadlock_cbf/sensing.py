@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from .observation import ObservationBatch
 from .spatial import within_reach
 
-__all__ = ["neighbor_indices", "observe", "sensed", "gather"]
+__all__ = ["neighbor_indices", "observe", "sensed", "gather", "pressed_neighbours"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int_]
@@ -122,6 +122,27 @@ def gather(x: Array, goal: Array, radius: Array, Q: Array, u_last: Array, agents
     others = _gather(c_(x), c_(radius, dtype=float), c_(u_last), risk_arr, c_(agents, dtype=np.int64), c_(ox),
                      c_(orad, dtype=float), c_(ou, dtype=float), c_(obstacles, dtype=np.int64))
     return ObservationBatch(x, goal, radius, Q, u_last, *others)
+
+
+def pressed_neighbours(obs: ObservationBatch, agents: IntArray, pressed: NDArray[np.bool_],
+                       u_applied: Array) -> ObservationBatch:
+    """``obs`` with every neighbour that broadcast "pressed" (its last command was a fallback: its QP had no
+    solution, it could not keep its half of the pair's barrier) sensed as a moving obstacle — full
+    responsibility (W = 1) with its last applied velocity ``u_applied`` (N, d) in the barrier row.
+
+    The decentralized split W = ½ assumes both agents of a pair keep their half; an agent squeezed between an
+    obstacle or a non-cooperative robot and its neighbours cannot, and its least-violation command pushes into
+    them.  Its neighbours then take the whole pair's barrier: they make room at the speed it approaches.
+    """
+    kn = agents.shape[1]
+    slot = (agents >= 0) & pressed[np.maximum(agents, 0)]
+    if not slot.any():
+        return obs
+    other_u, static = obs.other_u.copy(), obs.other_static.copy()
+    other_u[:, :kn][slot] = u_applied[agents[slot]]
+    static[:, :kn][slot] = True
+    return ObservationBatch(obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, obs.other_x, obs.other_radius, other_u,
+                            obs.other_risk, static, obs.mask)
 
 
 def observe(

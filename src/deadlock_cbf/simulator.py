@@ -31,10 +31,11 @@ from .nominal import Nominal, nominal_from
 from .rotation import initial_rotation
 from .safety_filter import SafetyFilter
 from .scenarios import Scenario
-from .sensing import gather, sensed
+from .sensing import gather, pressed_neighbours, sensed
 from .trajectory import Trajectory
 
-__all__ = ["SimState", "World", "initial_state", "step", "advance", "simulate", "simulate_many", "Trajectory"]
+__all__ = ["SimState", "World", "initial_state", "initial_poses", "step", "advance", "simulate", "simulate_many",
+           "Trajectory"]
 
 Array = NDArray[np.float64]
 
@@ -48,6 +49,8 @@ class SimState:
         (None in 3D).  u_last: broadcast velocities (N, d) — the last applied ones in the paper formulation,
         their low-pass in the roundabout.  pose: unicycle poses (N, 3) = (p_x, p_y, φ) or None.
         u_applied: the last applied commands (N, d) (zero at t = 0).  vw: unicycles' last (v, ω) (N, 2) or None.
+        pressed: agents whose last command was a fallback (N,) bool or None — they broadcast it (see
+        :func:`~deadlock_cbf.sensing.pressed_neighbours`).
     """
 
     t: float
@@ -58,28 +61,33 @@ class SimState:
     pose: Array | None = None
     u_applied: Array | None = None
     vw: Array | None = None
+    pressed: NDArray[np.bool_] | None = None
 
 
 def initial_state(scenario: Scenario, controller: Controller) -> SimState:
     """State at t = 0: rotations at θ₀, zero last velocities, unicycles facing their goals unless given."""
     n, d = scenario.n_agents, scenario.dim
     theta0 = controller.formulation.initial_angle(controller.params)
-    pose = None
     x = scenario.starts.astype(float).copy()
-    if scenario.dynamics == "unicycle":
-        heading = scenario.headings
-        if heading is None:
-            e = scenario.goals - scenario.starts
-            heading = np.arctan2(e[:, 1], e[:, 0])
-        # the scenario gives the controlled points; the body centre sits l behind
-        l_ = scenario.projection_distance
-        body = x - l_ * np.stack([np.cos(heading), np.sin(heading)], axis=1)
-        pose = np.concatenate([body, heading[:, None]], axis=1)
+    pose = initial_poses(scenario)
     return SimState(
         t=0.0, x=x, Q=initial_rotation(theta0, d, n), theta=np.full(n, theta0) if d == 2 else None,
         u_last=np.zeros((n, d)), pose=pose, u_applied=np.zeros((n, d)),
         vw=None if pose is None else np.zeros((n, 2)),
     )
+
+
+def initial_poses(scenario: Scenario) -> Array | None:
+    """Unicycles' body poses (N, 3) = (p_x, p_y, φ) at t = 0, facing their goals unless headings are given (the
+    scenario gives the controlled points; the body centre sits l behind); None for single integrators."""
+    if scenario.dynamics != "unicycle":
+        return None
+    heading = scenario.headings
+    if heading is None:
+        e = scenario.goals - scenario.starts
+        heading = np.arctan2(e[:, 1], e[:, 0])
+    body = scenario.starts - scenario.projection_distance * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    return np.concatenate([body, heading[:, None]], axis=1)
 
 
 @dataclass(frozen=True)
@@ -174,6 +182,10 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
         obs = channel.observe(obs, nb, channel.applied)
     elif p.responsibility == "risk":  # each agent broadcasts its own risk, then every agent uses its neighbours'
         obs = gather(*args, risk=controller.risk(obs), obstacle_u=ou)
+    if channel is not None:  # "pressed" flags travel with the broadcasts (late, lost, stale)
+        obs = pressed_neighbours(obs, nb, channel.received_pressed & ~channel.uncontrolled, channel.received_applied)
+    elif state.pressed is not None and state.u_applied is not None:
+        obs = pressed_neighbours(obs, nb, state.pressed, state.u_applied)
     dt = world.dt
     if world.limits is not None:
         obs.limit_A, obs.limit_b = limit_rows(world.limits, world.dynamics, dt, u_prev=state.u_applied,
@@ -205,9 +217,10 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
         x = state.x + dt * cmd.u
     u_broadcast = controller.broadcast_velocity(state.u_last, cmd.u, dt)
     if channel is not None:
-        channel.send(u_broadcast, cmd.risk)
+        soft = controller.formulation.soft_fallback
+        channel.send(u_broadcast, cmd.risk, cmd.fallback if soft else None, cmd.u)
     return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=u_broadcast, pose=pose, u_applied=cmd.u,
-                    vw=vw), cmd
+                    vw=vw, pressed=cmd.fallback.copy() if controller.formulation.soft_fallback else None), cmd
 
 
 def unicycle_commands(pose: Array, u: Array, l_: float, dt: float | None = None) -> Array:
