@@ -1,4 +1,5 @@
-"""The ``deadlock-cbf`` command line: ``list``, ``params``, ``run``, ``reproduce``, ``bench``.
+"""The ``deadlock-cbf`` command line: ``list``, ``params``, ``run``, ``reproduce``, ``bench``, and the runtime's
+``agent``, ``fleet-sim``, ``fleet`` (:mod:`deadlock_cbf.runtime`).
 
 Errors are one line on stderr and exit status 2; no traceback, no half-written output folder.
 """
@@ -66,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     bp = sub.add_parser("bench", help="speed against the routes a user would otherwise take, side by side")
     bp.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
     bp.add_argument("--json", default=None, help="also write the raw numbers to this file")
+    from .runtime.cli import add_parsers
+
+    add_parsers(sub)
     return ap
 
 
@@ -193,6 +197,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             _reproduce(args)
         elif args.command == "bench":
             _bench(args)
+        else:
+            from .runtime.cli import dispatch
+
+            dispatch(args)
     except BrokenPipeError:  # e.g. `deadlock-cbf run ... | head`: the reader left; the run itself is complete
         with contextlib.suppress(OSError):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush

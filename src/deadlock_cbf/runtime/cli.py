@@ -1,0 +1,91 @@
+"""The runtime's commands: ``agent`` (one robot's process), ``fleet-sim`` (simulated robots), ``fleet`` (both)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+from ..errors import DeadlockCBFError
+
+__all__ = ["add_parsers", "dispatch", "COMMANDS"]
+
+COMMANDS = ("agent", "fleet-sim", "fleet")
+
+
+def add_parsers(sub: Any) -> None:
+    hub = {"default": None, "help": "Zenoh endpoint of the hub, overriding the fleet file's transport.hub"}
+    ag = sub.add_parser("agent", help="one robot's process: its controller over Zenoh at the fleet's rate")
+    ag.add_argument("--fleet", required=True, help="fleet file (a scenario with robot names and a fleet: section)")
+    ag.add_argument("--id", required=True, help="this robot's name in the fleet file")
+    ag.add_argument("--hub", **hub)
+    ag.add_argument("--duration", type=float, default=None, help="seconds to run (default: until SIGTERM, at most "
+                                                                 "the fleet's duration + 60 s)")
+    ag.add_argument("--out", default=None, help="folder for this robot's report (agent-NAME.json)")
+    fs = sub.add_parser("fleet-sim", help="simulated robots (the simulator's dynamics) as a Zenoh peer")
+    fs.add_argument("--fleet", required=True)
+    fs.add_argument("--hub", **hub)
+    fs.add_argument("--wait", type=float, default=30.0, help="seconds to wait for every robot process (default 30)")
+    fs.add_argument("--out", default=None, help="folder for the report (fleet-sim.json)")
+    fl = sub.add_parser("fleet", help="start fleet-sim and one agent process per robot, stop them all at the end")
+    fl.add_argument("--fleet", required=True)
+    fl.add_argument("--hub", **hub)
+    fl.add_argument("--out", required=True, help="output folder (created; must be empty unless --overwrite)")
+    fl.add_argument("--overwrite", action="store_true", help="replace a previous output of the tool")
+    fl.add_argument("--local", action="store_true",
+                    help="no middleware: every robot's node in this process, in lockstep with the simulated robots")
+
+
+def _fleet(args: argparse.Namespace) -> Any:
+    from .fleet import load_fleet
+
+    fleet = load_fleet(args.fleet)
+    if args.hub:
+        if "/" not in args.hub:
+            raise DeadlockCBFError(f"--hub must be a Zenoh endpoint such as tcp/127.0.0.1:7450. Got {args.hub!r}")
+        fleet = dataclasses.replace(fleet, transport=dataclasses.replace(fleet.transport, hub=args.hub))
+    return fleet
+
+
+def _require_runtime() -> None:
+    try:
+        import rosbags  # noqa: F401
+        import zenoh  # noqa: F401
+    except ImportError as exc:
+        raise DeadlockCBFError(f"the runtime needs eclipse-zenoh and rosbags ({exc.name} is missing): "
+                               "pip install 'deadlock-cbf[runtime]'") from None
+
+
+def dispatch(args: argparse.Namespace) -> None:
+    _require_runtime()
+    fleet = _fleet(args)
+    out = None if getattr(args, "out", None) is None else Path(args.out)
+    if args.command == "agent":
+        from .zenoh_backend import run_agent
+
+        fleet.index(args.id)  # a clear error before any network
+        report = run_agent(fleet, args.id, out, args.duration)
+        print(json.dumps(report.summary()))
+    elif args.command == "fleet-sim":
+        from .zenoh_backend import run_fleet_sim
+
+        print(json.dumps(run_fleet_sim(fleet, out, wait_s=args.wait)))
+    else:
+        from ..runner import output_dir
+
+        with output_dir(args.out, args.overwrite) as tmp:
+            if args.local:
+                from .sim import run_local
+
+                res: dict = {"sim": run_local(fleet).summary()}
+                (tmp / "fleet.json").write_text(json.dumps(res, indent=2) + "\n")
+            else:
+                from .launch import launch
+
+                res = launch(fleet, Path(args.fleet), tmp)
+        sim = res["sim"] or {}
+        print(json.dumps({k: sim.get(k) for k in ("all_home", "collisions", "min_separation_m", "reached_s",
+                                                   "dead")}))
+        print(f"wrote {args.out}")

@@ -1,0 +1,255 @@
+"""One robot's control loop: its own pose and its neighbours' broadcasts in, its command and broadcast out.
+
+:class:`RobotNode` wraps the per-robot :class:`~deadlock_cbf.agent.Agent` — the controller code of the simulator,
+unchanged — with what a process on a robot needs:
+
+* a :class:`Backend` (in-process for tests and ``fleet-sim``'s own loop, Zenoh, ROS 2 over ``rmw_zenoh``) that
+  delivers the newest own pose and the broadcasts received since the last cycle, and sends the command and the
+  broadcast.  Backends never call the controller; the node never blocks on the backend;
+* what a robot broadcasts: where its controlled point will be at the next cycle if its command is executed
+  (x + dt·u for the exact single-integrator and unicycle maps), stamped with that time; a receiver moves each
+  neighbour's position on to its own cycle time with the broadcast velocity (at most one period either way) — in
+  lockstep that is exactly where the neighbour is, as in the simulator, so a fleet of nodes reproduces
+  :func:`~deadlock_cbf.simulate` (tests check it); clocks of different machines must agree (NTP, chrony) to well
+  below a period;
+* a :class:`NeighbourTable` with the dropout policy: a neighbour heard within ``stale_after`` cycles is a
+  cooperating neighbour (its broadcast velocity, risk, "pressed" flag); one silent for longer, or whose liveliness
+  token went (its process died), is a **static obstacle at its last position** with its radius — it may have
+  stopped anywhere — until it has been silent for ``forget_after`` cycles, then it is forgotten;
+* a :class:`Rate` limiter that paces the cycles at the fleet's rate and counts the late ones (a late cycle starts
+  the next one at once: no burst of catch-up cycles).
+
+Units: the wire is in metres (:mod:`.wire`), the controller in the fleet file's unit (``length_unit`` [m]).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..agent import Agent, Broadcast
+from ..controller import Controller
+from ..params import preset
+from .fleet import Fleet
+from .wire import Pose, Twist
+
+__all__ = ["Backend", "NeighbourTable", "NodeReport", "Rate", "RobotNode", "controller_of"]
+
+Array = NDArray[np.float64]
+
+
+class Backend(Protocol):
+    """What a robot process exchanges with the world; all lengths in metres."""
+
+    def pose(self) -> Pose | None:
+        """The newest own pose received (None before the first)."""
+
+    def broadcasts(self) -> list[tuple[str, float, Broadcast]]:
+        """The neighbours' broadcasts received since the last call (robot name, stamp [s], message), oldest
+        first."""
+
+    def departed(self) -> list[str]:
+        """Robots whose liveliness ended since the last call."""
+
+    def send(self, cmd: Twist, broadcast: Broadcast, t: float) -> None:
+        """Publish this cycle's command and broadcast (stamp ``t`` [s])."""
+
+    def close(self) -> None:
+        """Release everything; never hangs."""
+
+
+class Rate:
+    """Paces a loop at ``hz``: :meth:`sleep` waits for the next tick and says whether this cycle ran late."""
+
+    def __init__(self, hz: float, clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
+        self.period, self.clock, self._sleep = 1.0 / hz, clock, sleep
+        self.next = clock() + self.period
+        self.late = 0  #: cycles that overran their period
+
+    def sleep(self) -> bool:
+        now = self.clock()
+        if now > self.next:
+            self.late += 1
+            self.next = now + self.period  # start the next cycle now, no catch-up burst
+            return True
+        self._sleep(self.next - now)
+        self.next += self.period
+        return False
+
+
+@dataclass
+class _Heard:
+    stamp: float
+    msg: Broadcast
+    age: int = 0  #: cycles since it was heard
+    departed: bool = False
+
+
+class NeighbourTable:
+    """The neighbours a robot has heard, with the dropout policy of the module docstring."""
+
+    def __init__(self, stale_after: int, forget_after: int) -> None:
+        self.stale_after, self.forget_after = stale_after, forget_after
+        self.heard: dict[str, _Heard] = {}
+
+    def update(self, received: list[tuple[str, float, Broadcast]], departed: list[str]) -> None:
+        """One cycle: everyone ages, the newly heard are fresh, the departed are marked, the long silent go."""
+        for h in self.heard.values():
+            h.age += 1
+        for name, stamp, msg in received:
+            old = self.heard.get(name)
+            if old is not None and stamp < old.stamp:
+                continue  # an older message arriving late
+            self.heard[name] = _Heard(stamp, msg, departed=old is not None and old.departed)
+        for name in departed:
+            if name in self.heard:
+                self.heard[name].departed = True
+        self.heard = {n: h for n, h in self.heard.items() if h.age <= self.forget_after}
+
+    def split(self, t: float, period: float) -> tuple[list[Broadcast], list[Broadcast]]:
+        """(cooperating neighbours with their positions moved on to time ``t`` [s] by their velocity — by at most
+        ``period`` either way —, silent or departed ones at their last position: static obstacles)."""
+        live, silent = [], []
+        for h in self.heard.values():
+            if h.age <= self.stale_after and not h.departed:
+                lead = min(max(t - h.stamp, -period), period)
+                live.append(h.msg._replace(x=np.asarray(h.msg.x) + lead * np.asarray(h.msg.u)))
+            else:
+                silent.append(h.msg)
+        return live, silent
+
+
+@dataclass
+class NodeReport:
+    """What a robot's run did."""
+
+    name: str
+    cycles: int = 0
+    late: int = 0  #: cycles that overran the period
+    no_pose: int = 0  #: cycles without an own pose yet (zero command sent)
+    reached_s: float | None = None  #: time of arrival [s since start]
+    compute_ms: list[float] = field(default_factory=list)  #: controller time per cycle [ms]
+    fallbacks: int = 0
+
+    def summary(self) -> dict[str, object]:
+        c = np.asarray(self.compute_ms) if self.compute_ms else np.zeros(1)
+        return {"robot": self.name, "cycles": self.cycles, "late_cycles": self.late, "no_pose_cycles": self.no_pose,
+                "reached_s": self.reached_s, "fallbacks": self.fallbacks,
+                "compute_ms_median": float(np.median(c)), "compute_ms_p99": float(np.percentile(c, 99))}
+
+
+def controller_of(fleet: Fleet) -> Controller:
+    """The fleet's controller: its method, the scenario's preset and parameter overrides."""
+    sc = fleet.scenario
+    return Controller(fleet.method, preset(sc.preset or "roundabout").replace(**dict(sc.params)))
+
+
+class RobotNode:
+    """Robot ``name`` of ``fleet`` on ``backend``: :meth:`cycle` is one control cycle, :meth:`run` the loop."""
+
+    def __init__(self, fleet: Fleet, name: str, backend: Backend, controller: Controller | None = None) -> None:
+        self.fleet, self.name, self.backend = fleet, name, backend
+        self.i = i = fleet.index(name)
+        sc = fleet.scenario
+        self.unit = sc.length_unit
+        self.unicycle = sc.dynamics == "unicycle"
+        self.l = sc.projection_distance if self.unicycle else 0.0
+        robot = sc.robot[i] if isinstance(sc.robot, (list, tuple)) else sc.robot
+        self.agent = Agent(controller or controller_of(fleet), goal=sc.goals[i], radius=float(sc.control_radii[i]),
+                           robot=robot, length_unit=self.unit,
+                           projection_distance=self.l if self.unicycle else None,
+                           unicycle_mapping=sc.unicycle_mapping)
+        self.table = NeighbourTable(fleet.stale_after, fleet.forget_after)
+        self.report = NodeReport(name)
+        self.tolerance = float(sc.tolerance)
+
+    def warm_up(self) -> None:
+        """Compile (or load) the controller's kernels with one throwaway command from the start, so that the first
+        real cycle is not late by the compilation (seconds on a cold cache)."""
+        import copy
+
+        sc = self.fleet.scenario
+        heading = None
+        if self.unicycle:
+            e = sc.goals[self.i] - sc.starts[self.i]
+            heading = float(sc.headings[self.i]) if sc.headings is not None else math.atan2(e[1], e[0])
+        far = Broadcast(x=sc.starts[self.i] + 1e3 * self.agent.radius, u=np.zeros(2), risk=0.0,
+                        radius=self.agent.radius)
+        copy.deepcopy(self.agent).step(sc.starts[self.i], neighbors=[far], dt=self.fleet.dt,
+                                       obstacle_x=sc.obstacles_x, obstacle_radius=sc.obstacles_r, heading=heading)
+
+    def announce(self, t: float) -> bool:
+        """Before the first cycle: broadcast where it stands (zero velocity, no risk yet) and send a zero
+        command, so that no neighbour's first command is blind to it.  False without an own pose yet."""
+        pose = self.backend.pose()
+        if pose is None:
+            return False
+        self.backend.send(Twist(0.0, 0.0, 0.0), _scaled(self.agent.broadcast(self.point(pose)), self.unit), t)
+        return True
+
+    def point(self, pose: Pose) -> Array:
+        """The controlled point [fleet unit] of a pose [m]: the body centre, or l ahead of it (unicycles)."""
+        x = np.array([pose.x, pose.y]) / self.unit
+        return x + self.l * np.array([math.cos(pose.yaw), math.sin(pose.yaw)]) if self.unicycle else x
+
+    def cycle(self, t: float) -> Twist:
+        """One cycle at time ``t`` [s]: read, decide, send.  Without an own pose yet, it sends a zero command."""
+        pose = self.backend.pose()
+        self.table.update(self.backend.broadcasts(), self.backend.departed())
+        if pose is None:
+            self.report.no_pose += 1
+            return Twist(0.0, 0.0, 0.0)
+        x = self.point(pose)
+        live, silent = self.table.split(t, self.fleet.dt)
+        sc, scale = self.fleet.scenario, 1.0 / self.unit
+        nb = [_scaled(b, scale) for b in live]
+        rs = self.agent.controller.params.sensing_radius
+        if rs is not None:  # as the simulator senses: within rs of the neighbour's disc
+            nb = [b for b in nb if np.linalg.norm(b.x - x) <= rs + b.radius]
+        ox = [sc.obstacles_x] + [np.asarray(b.x)[None] * scale for b in silent]
+        orad = [sc.obstacles_r] + [np.array([b.radius * scale]) for b in silent]
+        start = time.perf_counter()
+        cmd = self.agent.step(x, neighbors=nb, dt=self.fleet.dt, obstacle_x=np.vstack(ox),
+                              obstacle_radius=np.concatenate(orad), heading=pose.yaw if self.unicycle else None)
+        self.report.compute_ms.append(1e3 * (time.perf_counter() - start))
+        self.report.fallbacks += int(cmd.fallback)
+        if self.unicycle:
+            v, w = self.agent.vw
+            twist = Twist(float(v) * self.unit, 0.0, float(w))
+        else:
+            twist = Twist(float(cmd.u[0]) * self.unit, float(cmd.u[1]) * self.unit, 0.0)
+        dt = self.fleet.dt
+        ahead = self.agent.broadcast(x + dt * cmd.u)  # where it will be at t + dt (module docstring)
+        self.backend.send(twist, _scaled(ahead, self.unit), t + dt)
+        if self.report.reached_s is None and np.linalg.norm(x - sc.goals[self.i]) <= self.tolerance:
+            self.report.reached_s = t
+        return twist
+
+    def run(self, duration_s: float | None = None, stop: Callable[[], bool] = lambda: False,
+            clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep) -> NodeReport:
+        """Cycle at the fleet's rate for ``duration_s`` [s] (default the fleet's) or until ``stop()``."""
+        rate = Rate(self.fleet.rate_hz, clock, sleep)
+        t0 = clock()
+        end = t0 + (self.fleet.duration_s if duration_s is None else duration_s)
+        max_cycles = int(math.ceil((end - t0) * self.fleet.rate_hz)) + 1  # bounded even with a frozen clock
+        for _ in range(max_cycles):
+            now = clock()
+            if now >= end or stop():
+                break
+            self.cycle(now - t0)
+            self.report.cycles += 1
+            rate.sleep()
+        self.report.late = rate.late
+        return self.report
+
+
+def _scaled(b: Broadcast, s: float) -> Broadcast:
+    """``b`` with its lengths multiplied by ``s`` (risk is per second: unchanged)."""
+    return b._replace(x=np.asarray(b.x) * s, u=np.asarray(b.u) * s, radius=b.radius * s)

@@ -1,0 +1,295 @@
+"""The per-robot runtime: wire formats against ROS 2's published values, fleet files, the neighbour table's dropout
+policy, the rate limiter, in-process fleets reproducing simulate(), and Zenoh on 127.0.0.1."""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("zenoh")
+pytest.importorskip("rosbags")
+
+from deadlock_cbf import ScenarioError, simulate  # noqa: E402
+from deadlock_cbf.agent import Broadcast  # noqa: E402
+from deadlock_cbf.runtime import wire  # noqa: E402
+from deadlock_cbf.runtime.fleet import fleet_from_mapping  # noqa: E402
+from deadlock_cbf.runtime.node import NeighbourTable, Rate, controller_of  # noqa: E402
+from deadlock_cbf.runtime.sim import run_local  # noqa: E402
+
+# Type hashes as ROS 2 Jazzy prints them (`ros2 topic info --verbose`, rosidl-generated sources)
+ROS2_HASHES = {
+    "geometry_msgs/msg/Twist": "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a",
+    "geometry_msgs/msg/TwistStamped": "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64",
+    "geometry_msgs/msg/PoseStamped": "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8",
+    "std_msgs/msg/String": "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
+}
+
+
+def _fleet(**fleet):
+    agents = [{"name": "a", "start": [0.0, 0.0], "goal": [12.0, 0.3], "radius": 1.0},
+              {"name": "b", "start": [12.0, 0.0], "goal": [0.0, -0.2], "radius": 1.2},
+              {"name": "c", "start": [6.0, -7.0], "goal": [6.2, 7.0], "radius": 0.9}]
+    doc = {"agents": agents, "length_unit": 0.1, "fleet": {"rate_hz": 20, "duration_s": 30, **fleet}}
+    return doc
+
+
+@pytest.mark.parametrize("msgtype", sorted(ROS2_HASHES))
+def test_type_hashes_are_ros2s(msgtype):
+    assert wire.type_hash(msgtype) == ROS2_HASHES[msgtype]
+
+
+def test_keys_plain_and_rmw_zenoh():
+    assert wire.key("r1", "cmd_vel") == "deadlock_cbf/r1/cmd_vel"
+    assert wire.key("r1", "cmd_vel", "geometry_msgs/msg/Twist", 0) == (
+        "0/r1/cmd_vel/geometry_msgs::msg::dds_::Twist_/" + ROS2_HASHES["geometry_msgs/msg/Twist"])
+    assert wire.key("r1", "pose", ros2_domain=42).startswith("42/r1/pose/geometry_msgs::msg::dds_::PoseStamped_/RIHS01_")
+    assert wire.liveliness_key("r1") == "deadlock_cbf/@alive/r1"
+
+
+def test_cdr_bytes():
+    """A Twist is the 4-byte little-endian CDR header and six float64 (52 bytes, as rosbags and ROS 2 write it)."""
+    raw = wire.encode_twist(wire.Twist(0.37, -0.11, -0.83))
+    assert raw == b"\x00\x01\x00\x00" + struct.pack("<6d", 0.37, -0.11, 0.0, 0.0, 0.0, -0.83)
+    assert wire.decode_twist(raw) == wire.Twist(0.37, -0.11, -0.83)
+    stamped = wire.encode_twist(wire.Twist(0.5, 0.0, 0.25), stamped=True, t=12.75, frame="base_link")
+    # header: stamp (int32 sec, uint32 nanosec), frame_id (uint32 length incl. NUL, chars), padding to 8, 6 doubles
+    want = (b"\x00\x01\x00\x00" + struct.pack("<iI", 12, 750_000_000) + struct.pack("<I", 10) + b"base_link\x00"
+            + b"\x00\x00" + struct.pack("<6d", 0.5, 0, 0, 0, 0, 0.25))
+    assert stamped == want
+    assert wire.decode_twist(stamped, stamped=True) == wire.Twist(0.5, 0.0, 0.25)
+
+
+def test_pose_and_broadcast_round_trip():
+    pose = wire.Pose(t=3.25, x=-1.5, y=2.25, yaw=-2.9)
+    back = wire.decode_pose(wire.encode_pose(pose))
+    assert back.t == pytest.approx(3.25) and (back.x, back.y) == (-1.5, 2.25)
+    assert back.yaw == pytest.approx(-2.9, abs=1e-12)
+    b = Broadcast(x=np.array([1.25, -3.5]), u=np.array([0.3, -0.7]), risk=-0.42, radius=0.35, pressed=True)
+    t, got = wire.decode_broadcast(wire.encode_broadcast(b, t=7.5))
+    assert t == pytest.approx(7.5) and got.pressed and got.risk == -0.42 and got.radius == 0.35
+    np.testing.assert_array_equal(got.x, b.x)
+    np.testing.assert_array_equal(got.u, b.u)
+
+
+def test_attachment_is_rmw_zenohs_33_bytes():
+    gid = bytes(range(16))
+    raw = wire.attachment(7, 1_700_000_000_123_456_789, gid)
+    assert len(raw) == 33
+    assert raw == struct.pack("<q", 7) + struct.pack("<q", 1_700_000_000_123_456_789) + b"\x10" + gid
+    assert wire.parse_attachment(raw) == (7, 1_700_000_000_123_456_789, gid)
+    with pytest.raises(ValueError, match="33 bytes"):
+        wire.parse_attachment(raw[:-1])
+
+
+@pytest.mark.parametrize("change, words", [
+    (lambda d: d["agents"][1].update(name="a"), "unique"),
+    (lambda d: d["agents"][0].pop("name"), "agents[0].name"),
+    (lambda d: d["agents"][0].update(name="r 1"), "agents[0].name"),
+    (lambda d: d["fleet"].update(rate_hz=0), "rate_hz"),
+    (lambda d: d["fleet"].update(speed=3), "unknown key"),
+    (lambda d: d["fleet"].update(transport={"hub": "7447"}), "endpoint"),
+    (lambda d: d["fleet"].update(transport={"cmd_vel": "Odometry"}), "cmd_vel"),
+    (lambda d: d["fleet"].update(sim={"die": {"zed": 3.0}}), "unknown key"),
+    (lambda d: d["fleet"].update(method="magic"), "fleet.method"),
+    (lambda d: d.update(dt=0.1), "differs from 1 / fleet.rate_hz"),
+    (lambda d: d.pop("fleet"), "fleet:"),
+    (lambda d: [a.update(start=[*a["start"], 0.0], goal=[*a["goal"], 1.0]) for a in d["agents"]], "planar"),
+])
+def test_bad_fleet_files(change, words):
+    doc = _fleet()
+    change(doc)
+    with pytest.raises(ScenarioError, match=words.replace("[", r"\[").replace("]", r"\]")):
+        fleet_from_mapping(doc)
+
+
+def test_neighbour_table_dropout_policy():
+    """Heard within stale_after cycles: a neighbour (moved on to now by its velocity, at most a period); silent for
+    longer or departed: a static obstacle at its last position; silent beyond forget_after: gone."""
+    table = NeighbourTable(stale_after=2, forget_after=4)
+    b = Broadcast(x=np.array([1.0, 2.0]), u=np.array([0.5, -1.0]), risk=0.1, radius=0.3)
+    table.update([("n1", 10.0, b)], [])
+    live, silent = table.split(10.02, period=0.05)
+    assert len(live) == 1 and not silent
+    np.testing.assert_allclose(live[0].x, [1.01, 1.98])
+    live, _ = table.split(11.0, period=0.05)
+    np.testing.assert_allclose(live[0].x, [1.025, 1.95])  # at most one period ahead
+    table.update([("n1", 9.0, b._replace(x=np.array([9.0, 9.0])))], [])  # an older message arriving late: ignored
+    np.testing.assert_allclose(table.heard["n1"].msg.x, [1.0, 2.0])
+    for _ in range(2):
+        table.update([], [])
+    live, silent = table.split(10.2, 0.05)
+    assert not live and len(silent) == 1
+    np.testing.assert_array_equal(silent[0].x, [1.0, 2.0])  # where it was last heard
+    table.update([], [])
+    table.update([], [])
+    assert table.split(10.3, 0.05) == ([], [])  # forgotten
+    table.update([("n2", 1.0, b)], [])
+    table.update([], ["n2"])
+    assert table.split(1.0, 0.05)[0] == [] and len(table.split(1.0, 0.05)[1]) == 1  # departed: an obstacle
+
+
+def test_rate_counts_late_cycles_without_catching_up():
+    now = [0.0]
+    slept = []
+
+    def sleep(s):
+        slept.append(s)
+        now[0] += s
+
+    rate = Rate(10.0, clock=lambda: now[0], sleep=sleep)
+    now[0] += 0.03
+    assert rate.sleep() is False and slept[-1] == pytest.approx(0.07)
+    now[0] += 0.25  # a cycle that overran
+    assert rate.sleep() is True and rate.late == 1
+    now[0] += 0.01
+    assert rate.sleep() is False and slept[-1] == pytest.approx(0.09)  # the next one is a full period later
+
+
+@pytest.mark.parametrize("dynamics", ["single_integrator", "unicycle"])
+def test_local_fleet_reproduces_simulate(dynamics):
+    """Every robot as its own node, exchanging only broadcasts (in metres on the wire, decimetres in the file),
+    in lockstep with the simulated robots: the same trajectories as simulate() of the fleet's scenario."""
+    doc = _fleet(sim={"rate_hz": 20})
+    doc["params"] = {"alpha": 0.8, "gamma": 1.3, "clf_mode": "track"}
+    if dynamics == "unicycle":
+        doc.update(dynamics="unicycle", projection_distance=0.3, robot="rosbot2-pro")
+    fleet = fleet_from_mapping(doc)
+    rec: list = []
+    report = run_local(fleet, duration_s=16.0, record=rec)
+    traj = simulate(fleet.scenario, controller_of(fleet), steps=len(rec) - 1)
+    np.testing.assert_allclose(np.array(rec) / 0.1, traj.x, atol=1e-7)
+    assert report.collisions == 0 and report.all_home, report.summary()
+
+
+def test_local_fleet_with_a_robot_that_dies_and_noisy_poses():
+    doc = _fleet(sim={"die": {"c": 1.0}, "pose_noise": 0.002, "rate_hz": 100, "seed": 3})
+    doc["params"] = {"margin": 0.1}  # 2 × the noise bound, in the file's unit (decimetres)
+    report = run_local(fleet_from_mapping(doc), duration_s=30.0)
+    assert report.dead == ["c"] and report.collisions == 0
+    assert set(report.reached_s) == {"a", "b"} and report.all_home
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _session(listen=None, connect=None):
+    from deadlock_cbf.runtime.zenoh_backend import open_session
+
+    return open_session(fleet_from_mapping(_fleet(transport={"lease_ms": 500})), listen, connect)
+
+
+def _wait(cond, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_zenoh_backends_exchange_broadcasts_and_see_departures():
+    """Two robots' backends on 127.0.0.1: pose in, broadcast across, liveliness gone when one closes."""
+    from deadlock_cbf.runtime.zenoh_backend import ZenohBackend, close_within
+
+    port = _free_port()
+    hub = _session(listen=f"tcp/127.0.0.1:{port}")
+    fleet = fleet_from_mapping(_fleet(transport={"hub": f"tcp/127.0.0.1:{port}", "lease_ms": 500}))
+    a, b = ZenohBackend(fleet, "a"), ZenohBackend(fleet, "b")
+    try:
+        a.ready()
+        b.ready()
+        pose_pub = hub.declare_publisher(wire.key("a", "pose"))
+        msg = Broadcast(x=np.array([0.5, 0.25]), u=np.array([0.1, 0.0]), risk=0.2, radius=0.1)
+        got_pose, got_b = [], []
+
+        def exchange():
+            pose_pub.put(wire.encode_pose(wire.Pose(1.0, 0.5, 0.25, 0.1)))
+            a.send(wire.Twist(0.1, 0.0, 0.2), msg, t=1.0)
+            got_pose.append(a.pose())
+            got_b.extend(b.broadcasts())
+            return got_pose[-1] is not None and got_b
+
+        assert _wait(exchange), "no pose or broadcast within 10 s"
+        assert got_b[0][0] == "a" and got_b[0][1] == pytest.approx(1.0)
+        assert not [m for m in a.broadcasts() if m[0] == "a"]  # its own broadcast never comes back
+        assert got_pose[-1].x == 0.5
+        b.departed()
+        a.close()
+        gone: list = []
+        assert _wait(lambda: bool(gone.extend(b.departed()) or "a" in gone)), "departure not seen"
+    finally:
+        b.close()
+        close_within(hub)
+
+
+def test_ros2_mode_publishes_rmw_zenoh_keys_and_attachments():
+    """In ROS 2 mode a robot's cmd_vel goes out on rmw_zenoh's key, as CDR, with the 33-byte attachment."""
+    import zenoh
+
+    from deadlock_cbf.runtime.zenoh_backend import ZenohBackend, close_within
+
+    port = _free_port()
+    hub = _session(listen=f"tcp/127.0.0.1:{port}")
+    fleet = fleet_from_mapping(_fleet(transport={"hub": f"tcp/127.0.0.1:{port}", "ros2_domain": 3,
+                                                 "cmd_vel": "TwistStamped"}))
+    sub = hub.declare_subscriber("3/a/cmd_vel/**", zenoh.handlers.FifoChannel(16))
+    a = ZenohBackend(fleet, "a")
+    try:
+        msg = Broadcast(x=np.zeros(2), u=np.zeros(2), risk=0.0, radius=0.1)
+        samples: list = []
+
+        def got():
+            a.send(wire.Twist(0.2, 0.0, -0.4), msg, t=2.5)
+            s = sub.try_recv()
+            if s is not None:
+                samples.append(s)
+            return bool(samples)
+
+        assert _wait(got)
+        s = samples[0]
+        assert str(s.key_expr) == ("3/a/cmd_vel/geometry_msgs::msg::dds_::TwistStamped_/"
+                                   + ROS2_HASHES["geometry_msgs/msg/TwistStamped"])
+        seq, t_ns, gid = wire.parse_attachment(s.attachment.to_bytes())
+        assert seq >= 1 and len(gid) == 16 and abs(t_ns - time.time_ns()) < 60e9
+        assert wire.decode_twist(s.payload.to_bytes(), stamped=True) == wire.Twist(0.2, 0.0, -0.4)
+    finally:
+        a.close()
+        close_within(hub)
+
+
+def test_fleet_of_processes_over_zenoh(tmp_path):
+    """`deadlock-cbf fleet`: fleet-sim and one agent process per robot over Zenoh on 127.0.0.1; a robot dies on
+    the way (its process exits, its liveliness ends); the others get home without a collision; every process is
+    stopped."""
+    import json
+
+    from deadlock_cbf.cli import main
+
+    port = _free_port()
+    doc = _fleet(duration_s=40, transport={"hub": f"tcp/127.0.0.1:{port}", "lease_ms": 500},
+                 sim={"die": {"c": 2.0}})
+    doc.update(dynamics="unicycle", projection_distance=0.3, robot="rosbot2-pro", params={"clf_mode": "track"})
+    import yaml
+
+    path = tmp_path / "fleet.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    t0 = time.monotonic()
+    assert main(["fleet", "--fleet", str(path), "--out", str(tmp_path / "out")]) == 0
+    res = json.loads((tmp_path / "out" / "fleet.json").read_text())
+    sim = res["sim"]
+    assert sim["robots_started"] == ["a", "b", "c"] and sim["dead"] == ["c"]
+    assert sim["collisions"] == 0 and sim["all_home"], sim
+    agents = {a["robot"]: a for a in res["agents"] if a}
+    assert set(agents) == {"a", "b"}  # c's process died without a report
+    assert all(a["reached_s"] is not None and a["cycles"] > 20 for a in agents.values())
+    assert time.monotonic() - t0 < 120
+    assert math.isfinite(sim["min_separation_m"])
