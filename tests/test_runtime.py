@@ -46,7 +46,8 @@ def test_keys_plain_and_rmw_zenoh():
     assert wire.key("r1", "cmd_vel") == "deadlock_cbf/r1/cmd_vel"
     assert wire.key("r1", "cmd_vel", "geometry_msgs/msg/Twist", 0) == (
         "0/r1/cmd_vel/geometry_msgs::msg::dds_::Twist_/" + ROS2_HASHES["geometry_msgs/msg/Twist"])
-    assert wire.key("r1", "pose", ros2_domain=42).startswith("42/r1/pose/geometry_msgs::msg::dds_::PoseStamped_/RIHS01_")
+    pose = wire.key("r1", "pose", ros2_domain=42)
+    assert pose == "42/r1/pose/geometry_msgs::msg::dds_::PoseStamped_/" + ROS2_HASHES["geometry_msgs/msg/PoseStamped"]
     assert wire.liveliness_key("r1") == "deadlock_cbf/@alive/r1"
 
 
