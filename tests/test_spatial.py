@@ -1,6 +1,7 @@
 """The compiled grid neighbour search against all pairs."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -47,3 +48,9 @@ def test_query_points_outside_the_obstacle_grid():
     obs = np.array([[1.0, 0.0], [50.0, 0.0]])
     rad = np.array([0.5, 0.5])
     np.testing.assert_array_equal(neighbor_indices(x, np.ones(3), 2.0, obs, rad), _brute(x, obs, rad, 2.0, False))
+
+
+def test_non_finite_positions_are_an_error_not_a_crash():
+    x = np.array([[0.0, 0.0], [np.nan, 1.0], [2.0, 0.0]])
+    with pytest.raises(ValueError, match="finite"):
+        within_reach(x, x, np.ones(3), 1.0, True)

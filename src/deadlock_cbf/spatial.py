@@ -151,6 +151,8 @@ def within_reach(x: NDArray[np.float64], p: NDArray[np.float64], rad: NDArray[np
                            gp if p_groups is not None else np.zeros(m, np.int64), self_search)
     lo = p.min(axis=0)
     extent = p.max(axis=0) - lo
+    if not (np.isfinite(extent).all() and np.isfinite(x).all()):  # a NaN would index out of the grid
+        raise ValueError("within_reach: positions must be finite (a NaN or infinite coordinate was given)")
     cell = max(float(rs + rad.max()), 1e-12 * (1.0 + float(extent.max())))
     while np.prod(np.floor(extent / cell) + 1.0) > _CELLS_PER_POINT * m + 64:
         cell *= 2.0

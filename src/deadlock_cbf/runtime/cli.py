@@ -12,7 +12,7 @@ from ..errors import DeadlockCBFError
 
 __all__ = ["add_parsers", "dispatch", "COMMANDS"]
 
-COMMANDS = ("agent", "fleet-sim", "fleet")
+COMMANDS = ("agent", "fleet-sim", "fleet", "fleet-report")
 
 
 def add_parsers(sub: Any) -> None:
@@ -24,11 +24,13 @@ def add_parsers(sub: Any) -> None:
     ag.add_argument("--duration", type=float, default=None, help="seconds to run (default: until SIGTERM, at most "
                                                                  "the fleet's duration + 60 s)")
     ag.add_argument("--out", default=None, help="folder for this robot's report (agent-NAME.json)")
+    ag.add_argument("--bag", default=None, help="rosbag2 (MCAP) folder to write of what it received and sent")
     fs = sub.add_parser("fleet-sim", help="simulated robots (the simulator's dynamics) as a Zenoh peer")
     fs.add_argument("--fleet", required=True)
     fs.add_argument("--hub", **hub)
     fs.add_argument("--wait", type=float, default=30.0, help="seconds to wait for every robot process (default 30)")
     fs.add_argument("--out", default=None, help="folder for the report (fleet-sim.json)")
+    fs.add_argument("--bag", default=None, help="rosbag2 (MCAP) folder to write of the true poses")
     fl = sub.add_parser("fleet", help="start fleet-sim and one agent process per robot, stop them all at the end")
     fl.add_argument("--fleet", required=True)
     fl.add_argument("--hub", **hub)
@@ -36,6 +38,11 @@ def add_parsers(sub: Any) -> None:
     fl.add_argument("--overwrite", action="store_true", help="replace a previous output of the tool")
     fl.add_argument("--local", action="store_true",
                     help="no middleware: every robot's node in this process, in lockstep with the simulated robots")
+    fr = sub.add_parser("fleet-report", help="a fleet run's bags into metrics.json, trajectory.npz and plots")
+    fr.add_argument("run", help="the output folder of 'deadlock-cbf fleet' (with fleet.yaml and bags/)")
+    fr.add_argument("--out", required=True, help="output folder (created; must be empty unless --overwrite)")
+    fr.add_argument("--overwrite", action="store_true", help="replace a previous output of the tool")
+    fr.add_argument("--plot", action="store_true", help="write PNG plots")
 
 
 def _fleet(args: argparse.Namespace) -> Any:
@@ -60,18 +67,20 @@ def _require_runtime() -> None:
 
 def dispatch(args: argparse.Namespace) -> None:
     _require_runtime()
+    if args.command == "fleet-report":
+        return _report(args)
     fleet = _fleet(args)
     out = None if getattr(args, "out", None) is None else Path(args.out)
     if args.command == "agent":
         from .zenoh_backend import run_agent
 
         fleet.index(args.id)  # a clear error before any network
-        report = run_agent(fleet, args.id, out, args.duration)
+        report = run_agent(fleet, args.id, out, args.duration, None if args.bag is None else Path(args.bag))
         print(json.dumps(report.summary()))
     elif args.command == "fleet-sim":
         from .zenoh_backend import run_fleet_sim
 
-        print(json.dumps(run_fleet_sim(fleet, out, wait_s=args.wait)))
+        print(json.dumps(run_fleet_sim(fleet, out, wait_s=args.wait, bag=None if args.bag is None else Path(args.bag))))
     else:
         from ..runner import output_dir
 
@@ -89,3 +98,20 @@ def dispatch(args: argparse.Namespace) -> None:
         print(json.dumps({k: sim.get(k) for k in ("all_home", "collisions", "min_separation_m", "reached_s",
                                                    "dead")}))
         print(f"wrote {args.out}")
+
+
+def _report(args: argparse.Namespace) -> None:
+    from ..runner import output_dir, write_run
+    from .bags import trajectory_from_bags
+    from .fleet import load_fleet
+
+    run = Path(args.run)
+    if not (run / "fleet.yaml").is_file() or not (run / "bags").is_dir():
+        raise DeadlockCBFError(f"{str(run)!r} is not the output of 'deadlock-cbf fleet' (no fleet.yaml and bags/)")
+    fleet = load_fleet(run / "fleet.yaml")
+    traj, unread = trajectory_from_bags(fleet, run / "bags")
+    with output_dir(args.out, args.overwrite) as tmp:
+        metrics = write_run(traj, tmp, {"source": "fleet bags", "unreadable_bags": unread}, plot=args.plot)
+    keys = ("all_reached", "min_separation", "collisions", "fallbacks")
+    print(json.dumps({**{k: metrics.get(k) for k in keys}, "unreadable_bags": unread}))
+    print(f"wrote {args.out}")

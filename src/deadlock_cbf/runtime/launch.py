@@ -3,14 +3,15 @@
 The launcher starts ``fleet-sim`` (listening on the hub) and then every robot's ``agent`` process (connecting to
 it), each a separate Python process exchanging only what the robots broadcast over Zenoh.  It waits for the
 simulator to finish (every live robot home, or the fleet's duration), then stops every process it started:
-SIGTERM, and SIGKILL after a grace period.  Each process writes its report into the output folder; the launcher
-returns them together.
+SIGTERM, and SIGKILL after a grace period.  Each process writes its report into the output folder and its rosbag2
+into ``bags/`` (:mod:`.bags`); the launcher returns the reports together.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -46,17 +47,20 @@ def launch(fleet: Fleet, fleet_file: Path, out: Path, hub: str | None = None, ti
     """Run the whole fleet (module docstring); returns ``{"sim": ..., "agents": [...]}`` from the reports in
     ``out``.  ``hub`` overrides the fleet file's; ``timeout_s`` bounds the whole run (default duration + 60 s)."""
     out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(fleet_file, out / "fleet.yaml")  # what fleet-report reads
     hub_args = ["--hub", hub] if hub else []
     sink = subprocess.DEVNULL if quiet else None
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    sim = subprocess.Popen(_cmd("fleet-sim", "--fleet", str(fleet_file), "--out", str(out), *hub_args),
+    sim = subprocess.Popen(_cmd("fleet-sim", "--fleet", str(fleet_file), "--out", str(out),
+                                "--bag", str(out / "bags" / "fleet-sim"), *hub_args),
                            stdout=sink, stderr=sink, env=env)
     agents: list[subprocess.Popen] = []
     try:
         time.sleep(0.5)  # the hub listens before anyone connects (the agents retry anyway)
         for name in fleet.names:
             agents.append(subprocess.Popen(
-                _cmd("agent", "--fleet", str(fleet_file), "--id", name, "--out", str(out), *hub_args),
+                _cmd("agent", "--fleet", str(fleet_file), "--id", name, "--out", str(out),
+                     "--bag", str(out / "bags" / name), *hub_args),
                 stdout=sink, stderr=sink, env=env))
         limit = (fleet.duration_s + 60.0) if timeout_s is None else timeout_s
         try:

@@ -142,7 +142,8 @@ class NodeReport:
         c = np.asarray(self.compute_ms) if self.compute_ms else np.zeros(1)
         return {"robot": self.name, "cycles": self.cycles, "late_cycles": self.late, "no_pose_cycles": self.no_pose,
                 "reached_s": self.reached_s, "fallbacks": self.fallbacks,
-                "compute_ms_median": float(np.median(c)), "compute_ms_p99": float(np.percentile(c, 99))}
+                "compute_ms_median": float(np.median(c)), "compute_ms_p99": float(np.percentile(c, 99)),
+                "compute_ms_max": float(c.max())}
 
 
 def controller_of(fleet: Fleet) -> Controller:
@@ -180,10 +181,14 @@ class RobotNode:
         if self.unicycle:
             e = sc.goals[self.i] - sc.starts[self.i]
             heading = float(sc.headings[self.i]) if sc.headings is not None else math.atan2(e[1], e[0])
-        far = Broadcast(x=sc.starts[self.i] + 1e3 * self.agent.radius, u=np.zeros(2), risk=0.0,
-                        radius=self.agent.radius)
-        copy.deepcopy(self.agent).step(sc.starts[self.i], neighbors=[far], dt=self.fleet.dt,
-                                       obstacle_x=sc.obstacles_x, obstacle_radius=sc.obstacles_r, heading=heading)
+        x, r = sc.starts[self.i], self.agent.radius
+        far = Broadcast(x=x + 1e3 * r, u=np.zeros(2), risk=0.0, radius=r)
+        copy.deepcopy(self.agent).step(x, neighbors=[far], dt=self.fleet.dt, obstacle_x=sc.obstacles_x,
+                                       obstacle_radius=sc.obstacles_r, heading=heading)
+        # and the fallback path (an infeasible QP: overlapping discs on both sides), compiled on first use
+        pinned = x + np.array([[1.5 * r, 0.0], [-1.5 * r, 0.0]])
+        copy.deepcopy(self.agent).step(x, neighbors=[far], dt=self.fleet.dt, obstacle_x=pinned,
+                                       obstacle_radius=np.full(2, r), heading=heading)
 
     def announce(self, t: float) -> bool:
         """Before the first cycle: broadcast where it stands (zero velocity, no risk yet) and send a zero
@@ -200,7 +205,8 @@ class RobotNode:
         return x + self.l * np.array([math.cos(pose.yaw), math.sin(pose.yaw)]) if self.unicycle else x
 
     def cycle(self, t: float) -> Twist:
-        """One cycle at time ``t`` [s]: read, decide, send.  Without an own pose yet, it sends a zero command."""
+        """One cycle at time ``t`` [s] (the stamp of what it sends): read, decide, send.  Without an own pose
+        yet, it sends a zero command."""
         pose = self.backend.pose()
         self.table.update(self.backend.broadcasts(), self.backend.departed())
         if pose is None:
@@ -233,17 +239,23 @@ class RobotNode:
         return twist
 
     def run(self, duration_s: float | None = None, stop: Callable[[], bool] = lambda: False,
-            clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep) -> NodeReport:
-        """Cycle at the fleet's rate for ``duration_s`` [s] (default the fleet's) or until ``stop()``."""
+            clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
+            wall: Callable[[], float] = time.time) -> NodeReport:
+        """Cycle at the fleet's rate for ``duration_s`` [s] (default the fleet's) or until ``stop()``; paced by
+        the monotonic ``clock``, messages stamped with the ``wall`` clock [s since the epoch] that every robot
+        shares; the report's times are from the start of the loop."""
         rate = Rate(self.fleet.rate_hz, clock, sleep)
-        t0 = clock()
+        t0, w0 = clock(), wall()
         end = t0 + (self.fleet.duration_s if duration_s is None else duration_s)
         max_cycles = int(math.ceil((end - t0) * self.fleet.rate_hz)) + 1  # bounded even with a frozen clock
         for _ in range(max_cycles):
-            now = clock()
-            if now >= end or stop():
+            if clock() >= end or stop():
                 break
-            self.cycle(now - t0)
+            stamp = wall()
+            arrived = self.report.reached_s is not None
+            self.cycle(stamp)
+            if not arrived and self.report.reached_s is not None:
+                self.report.reached_s -= w0
             self.report.cycles += 1
             rate.sleep()
         self.report.late = rate.late

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,13 +38,16 @@ class FleetReport:
 
     t: float = 0.0
     min_separation: float = math.inf  #: smallest gap between two robot discs (body radii) [m]
+    #: smallest gap between two controlled discs (controlled points, radius + l) [m] — what the barriers keep ≥ 0
+    min_control_separation: float = math.inf
     collisions: int = 0  #: integration steps with an overlapping pair
     reached_s: dict[str, float] = field(default_factory=dict)  #: arrival time of each robot [s]
     dead: list[str] = field(default_factory=list)
     all_home: bool = False  #: every robot that is alive has arrived
 
     def summary(self) -> dict[str, object]:
-        return {"t_s": self.t, "min_separation_m": self.min_separation, "collisions": self.collisions,
+        return {"t_s": self.t, "min_separation_m": self.min_separation,
+                "min_control_separation_m": self.min_control_separation, "collisions": self.collisions,
                 "reached_s": dict(self.reached_s), "dead": list(self.dead), "all_home": self.all_home}
 
 
@@ -96,6 +100,10 @@ class SimulatedRobots:
         self.report.min_separation = min(self.report.min_separation, float(gap.min()))
         self.report.collisions += int((gap < 0).any())
         point = self.points()
+        rc = self.radii + self.l
+        gap = np.linalg.norm(point[:, None] - point[None], axis=-1) - (rc[:, None] + rc[None])
+        np.fill_diagonal(gap, math.inf)
+        self.report.min_control_separation = min(self.report.min_control_separation, float(gap.min()))
         for i, name in enumerate(self.names):
             if name not in self.report.reached_s and np.linalg.norm(point[i] - self.goals[i]) <= self.tolerance:
                 self.report.reached_s[name] = t
@@ -190,34 +198,38 @@ class LocalBackend:
         self.bus.backends.pop(self.name, None)
 
 
-def run_local(fleet: Fleet, duration_s: float | None = None, record: list[Array] | None = None) -> FleetReport:
-    """Every robot of ``fleet`` as a :class:`~deadlock_cbf.runtime.node.RobotNode` in this process, in lockstep
-    with :class:`SimulatedRobots` (``sim.rate_hz`` rounded to a whole number of integration steps per cycle), for
-    ``duration_s`` [s] of simulated time (default the fleet's) or until every live robot arrived.  ``record``:
-    a list that receives the controlled points [m] (N, 2) at each cycle."""
+def run_local(fleet: Fleet, duration_s: float | None = None, record: list[Array] | None = None,
+              phases: Sequence[int] | None = None) -> FleetReport:
+    """Every robot of ``fleet`` as a :class:`~deadlock_cbf.runtime.node.RobotNode` in this process with
+    :class:`SimulatedRobots` integrating at ``sim.rate_hz`` (rounded to a whole number of integration steps per
+    control period), for ``duration_s`` [s] of simulated time (default the fleet's) or until every live robot
+    arrived.  ``phases``: each robot's cycle offset in integration steps (default all 0: lockstep, where a fleet
+    reproduces :func:`~deadlock_cbf.simulate`; other offsets emulate unsynchronised robots deterministically).
+    ``record``: a list that receives the controlled points [m] (N, 2) once per control period."""
     from .node import RobotNode
 
     robots, bus = SimulatedRobots(fleet), LocalBus(fleet.names)
     nodes = [RobotNode(fleet, name, bus.backend(name)) for name in fleet.names]
     sub = max(1, round(fleet.sim.rate_hz / fleet.rate_hz))
-    cycles = int(math.ceil((fleet.duration_s if duration_s is None else duration_s) * fleet.rate_hz))
+    h = fleet.dt / sub
+    offset = np.zeros(len(nodes), dtype=np.int64) if phases is None else np.asarray(phases, dtype=np.int64) % sub
+    steps = int(math.ceil((fleet.duration_s if duration_s is None else duration_s) * fleet.rate_hz)) * sub
     bus.deliver_poses(robots.publish())
     for node in nodes:
         node.announce(0.0)
     bus.flush()
-    for k in range(cycles):
+    for j in range(steps):
         bus.deliver_poses(robots.publish())
         for name in robots.report.dead:
             if name in bus.backends:
                 bus.depart(name)  # its process is gone with it
-        if record is not None:
+        if record is not None and j % sub == 0:
             record.append(robots.points())
-        for node in nodes:
-            if node.name in bus.backends:
-                robots.command(node.name, node.cycle(k * fleet.dt))
+        for node, off in zip(nodes, offset):
+            if (j - off) % sub == 0 and node.name in bus.backends:
+                robots.command(node.name, node.cycle(j * h))
         bus.flush()
-        for _ in range(sub):
-            robots.advance(fleet.dt / sub)
+        robots.advance(h)
         if robots.all_home():
             break
     return robots.report

@@ -159,11 +159,17 @@ def _stop_flag() -> threading.Event:
     return stop
 
 
-def run_agent(fleet: Fleet, name: str, out: Path | None = None, duration_s: float | None = None) -> NodeReport:
+def run_agent(fleet: Fleet, name: str, out: Path | None = None, duration_s: float | None = None,
+              bag: Path | None = None) -> NodeReport:
     """Robot ``name``'s process: its node on Zenoh at the fleet's rate until the duration ends, SIGTERM, or the
-    simulator says it died (then it exits at once without closing, as a robot that loses power)."""
+    simulator says it died (then it exits at once without closing, as a robot that loses power); ``bag``: the
+    rosbag2 (MCAP) folder of everything it received and sent (:mod:`.bags`)."""
     stop = _stop_flag()
-    backend = ZenohBackend(fleet, name)
+    backend: Any = ZenohBackend(fleet, name)
+    if bag is not None:
+        from .bags import BagLog, Logged
+
+        backend = Logged(backend, BagLog(bag), name, stamped=fleet.transport.cmd_vel == "TwistStamped")
     node = RobotNode(fleet, name, backend)
     node.warm_up()
     backend.ready()
@@ -178,7 +184,7 @@ def run_agent(fleet: Fleet, name: str, out: Path | None = None, duration_s: floa
         # wait (bounded) for the first own pose (the simulator's clock starts once every robot is up), announce
         # where it stands, and give the neighbours a period to hear it before the first command
         for _ in range(int(30 * fleet.rate_hz)):
-            if node.announce(0.0) or stop.is_set():
+            if node.announce(time.time()) or stop.is_set():
                 break
             time.sleep(fleet.dt)
         time.sleep(fleet.dt)
@@ -193,13 +199,21 @@ def run_agent(fleet: Fleet, name: str, out: Path | None = None, duration_s: floa
     return report
 
 
-def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None, wait_s: float = 30.0) -> dict:
+def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None, wait_s: float = 30.0,
+                  bag: Path | None = None) -> dict:
     """The simulated robots as one Zenoh peer listening on the hub: it waits (at most ``wait_s``) for every robot
-    process's liveliness, then integrates the received commands and publishes poses at ``sim.rate_hz`` until every
-    live robot arrived or the fleet's duration ends; robots that die are told to exit.  Returns the summary."""
+    process's liveliness, then integrates the received commands and publishes poses (stamped with the wall
+    clock) at ``sim.rate_hz`` until every live robot arrived or the fleet's duration ends; robots that die are
+    told to exit.  ``bag``: a rosbag2 of the true poses (``/<robot>/pose_true``, stamped with the simulated time).
+    Returns the summary."""
     zenoh = _zenoh()
     stop = _stop_flag()
     robots = SimulatedRobots(fleet)
+    log = None
+    if bag is not None:
+        from .bags import POSE, BagLog
+
+        log = BagLog(bag)
     session = open_session(fleet, hub or fleet.transport.hub, None)
     dom, names = fleet.transport.ros2_domain, fleet.names
     stamped = fleet.transport.cmd_vel == "TwistStamped"
@@ -222,8 +236,14 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
     started = sorted(alive)
     told: set[str] = set()
     dt = 1.0 / fleet.sim.rate_hz
+    def truth() -> None:
+        if log is not None:
+            for n, (px, py, yaw) in zip(names, robots.pose):
+                log.write(f"/{n}/pose_true", POSE, encode_pose(Pose(robots.report.t, px, py, yaw)))
+
     rate = Rate(fleet.sim.rate_hz)
-    wall0 = time.monotonic()
+    wall0, epoch0 = time.monotonic(), time.time()
+    truth()
     for _ in range(int(fleet.duration_s * fleet.sim.rate_hz) + 1):
         if stop.is_set() or robots.all_home():
             break
@@ -234,17 +254,20 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
                     break
                 robots.command(n, decode_twist(sample.payload.to_bytes(), stamped))
         robots.advance(dt)
+        truth()
         for n, pose in robots.publish():
-            pose_pubs[n].put(encode_pose(pose))
+            pose_pubs[n].put(encode_pose(pose._replace(t=epoch0 + pose.t)))
         for n in robots.report.dead:
             if n not in told:
                 stop_pubs[n].put(b"")
                 told.add(n)
         rate.sleep()
     summary = {**robots.report.summary(), "robots_started": started, "late_cycles": rate.late,
-               "wall_s": time.monotonic() - wall0}
+               "wall_s": time.monotonic() - wall0, "epoch0": epoch0}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "fleet-sim.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if log is not None:
+        log.close()
     close_within(session)
     return summary
