@@ -108,7 +108,7 @@ def test_bad_fleet_files(change, words):
 
 
 def test_neighbour_table_dropout_policy():
-    """Heard within stale_after cycles: a neighbour (moved on to now by its velocity, at most a period); silent for
+    """Heard within stale_after cycles: a neighbour (moved on to now by its velocity, within limits); silent for
     longer or departed: a static obstacle at its last position; silent beyond forget_after: gone."""
     table = NeighbourTable(stale_after=2, forget_after=4)
     b = Broadcast(x=np.array([1.0, 2.0]), u=np.array([0.5, -1.0]), risk=0.1, radius=0.3)
@@ -117,7 +117,9 @@ def test_neighbour_table_dropout_policy():
     assert len(live) == 1 and not silent
     np.testing.assert_allclose(live[0].x, [1.01, 1.98])
     live, _ = table.split(11.0, period=0.05)
-    np.testing.assert_allclose(live[0].x, [1.025, 1.95])  # at most one period ahead
+    np.testing.assert_allclose(live[0].x, [1.05, 1.9])  # at most the staleness window (2 periods) ahead
+    live, _ = table.split(9.0, period=0.05)
+    np.testing.assert_allclose(live[0].x, [0.975, 2.05])  # and back by at most one period
     table.update([("n1", 9.0, b._replace(x=np.array([9.0, 9.0])))], [])  # an older message arriving late: ignored
     np.testing.assert_allclose(table.heard["n1"].msg.x, [1.0, 2.0])
     for _ in range(2):
@@ -267,30 +269,40 @@ def test_ros2_mode_publishes_rmw_zenoh_keys_and_attachments():
         close_within(hub)
 
 
-def test_fleet_of_processes_over_zenoh(tmp_path):
-    """`deadlock-cbf fleet`: fleet-sim and one agent process per robot over Zenoh on 127.0.0.1; a robot dies on
-    the way (its process exits, its liveliness ends); the others get home without a collision; every process is
-    stopped."""
+FLEET_FAULTS = {"none": {}, "loss 20 %": {"loss": 0.2}, "delay 100 ms": {"delay_s": 0.1},
+                "pose noise 1 cm": {"pose_noise": 0.01}, "r1 killed at 5 s": {"die": {"r1": 5.0}}}
+
+
+@pytest.mark.parametrize("fault", sorted(FLEET_FAULTS))
+def test_fleet_of_processes_over_zenoh(tmp_path, fault):
+    """`deadlock-cbf fleet` on examples/fleet.yaml (four ROSbots swapping around a post): fleet-sim and one agent
+    process per robot over Zenoh on 127.0.0.1, under each fault (message loss and delay on poses and broadcasts,
+    pose noise, a robot whose process is killed mid-run); every live robot home, no collision, every bag of a
+    process that was not killed readable, and `fleet-report` turns them into the simulator's outputs."""
     import json
+    from pathlib import Path
+
+    import yaml
 
     from deadlock_cbf.cli import main
 
-    port = _free_port()
-    doc = _fleet(duration_s=40, transport={"hub": f"tcp/127.0.0.1:{port}", "lease_ms": 500},
-                 sim={"die": {"c": 2.0}})
-    doc.update(dynamics="unicycle", projection_distance=0.3, robot="rosbot2-pro", params={"clf_mode": "track"})
-    import yaml
-
+    doc = yaml.safe_load((Path(__file__).parents[1] / "examples" / "fleet.yaml").read_text())
+    doc["fleet"]["transport"].update(hub=f"tcp/127.0.0.1:{_free_port()}", lease_ms=500)
+    doc["fleet"]["sim"].update(FLEET_FAULTS[fault], seed=5)
     path = tmp_path / "fleet.yaml"
     path.write_text(yaml.safe_dump(doc))
     t0 = time.monotonic()
-    assert main(["fleet", "--fleet", str(path), "--out", str(tmp_path / "out")]) == 0
-    res = json.loads((tmp_path / "out" / "fleet.json").read_text())
+    assert main(["fleet", "--fleet", str(path), "--out", str(tmp_path / "run")]) == 0
+    assert time.monotonic() - t0 < 150
+    res = json.loads((tmp_path / "run" / "fleet.json").read_text())
     sim = res["sim"]
-    assert sim["robots_started"] == ["a", "b", "c"] and sim["dead"] == ["c"]
-    assert sim["collisions"] == 0 and sim["all_home"], sim
+    dead = list(FLEET_FAULTS[fault].get("die", {}))
+    assert sim["robots_started"] == ["r0", "r1", "r2", "r3"] and sim["dead"] == dead
+    assert sim["collisions"] == 0 and sim["min_separation_m"] > 0 and sim["all_home"], sim
     agents = {a["robot"]: a for a in res["agents"] if a}
-    assert set(agents) == {"a", "b"}  # c's process died without a report
-    assert all(a["reached_s"] is not None and a["cycles"] > 20 for a in agents.values())
-    assert time.monotonic() - t0 < 120
-    assert math.isfinite(sim["min_separation_m"])
+    assert set(agents) == {"r0", "r1", "r2", "r3"} - set(dead)  # a killed process writes no report
+    assert all(a["reached_s"] is not None and a["late_cycles"] <= 5 for a in agents.values()), agents
+    assert main(["fleet-report", str(tmp_path / "run"), "--out", str(tmp_path / "report")]) == 0
+    m = json.loads((tmp_path / "report" / "metrics.json").read_text())
+    assert m["unreadable_bags"] == dead and m["collisions"] == 0 and m["n_agents"] == 4
+    assert math.isfinite(m["min_separation"])

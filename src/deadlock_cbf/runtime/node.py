@@ -114,12 +114,13 @@ class NeighbourTable:
         self.heard = {n: h for n, h in self.heard.items() if h.age <= self.forget_after}
 
     def split(self, t: float, period: float) -> tuple[list[Broadcast], list[Broadcast]]:
-        """(cooperating neighbours with their positions moved on to time ``t`` [s] by their velocity — by at most
-        ``period`` either way —, silent or departed ones at their last position: static obstacles)."""
+        """(cooperating neighbours with their positions moved on to time ``t`` [s] by their velocity — back by at
+        most one ``period``, on by at most the staleness window —, silent or departed ones at their last position:
+        static obstacles)."""
         live, silent = [], []
         for h in self.heard.values():
             if h.age <= self.stale_after and not h.departed:
-                lead = min(max(t - h.stamp, -period), period)
+                lead = min(max(t - h.stamp, -period), self.stale_after * period)
                 live.append(h.msg._replace(x=np.asarray(h.msg.x) + lead * np.asarray(h.msg.u)))
             else:
                 silent.append(h.msg)
@@ -199,6 +200,21 @@ class RobotNode:
         self.backend.send(Twist(0.0, 0.0, 0.0), _scaled(self.agent.broadcast(self.point(pose)), self.unit), t)
         return True
 
+    def predicted(self, pose: Pose, t: float) -> Pose:
+        """``pose`` moved on from its stamp to ``t`` [s] under the last command (latency compensation: a pose
+        that arrives τ late is where the robot was τ ago), by at most the staleness window."""
+        tau = min(t - pose.t, self.fleet.stale_after * self.fleet.dt)
+        if tau <= 0.0:
+            return pose
+        if self.unicycle:
+            from ..simulator import _unicycle_step
+
+            px, py, yaw = _unicycle_step(np.array([[pose.x, pose.y, pose.yaw]]),
+                                         np.array([[self.agent.vw[0] * self.unit, self.agent.vw[1]]]), tau)[0]
+            return Pose(t, float(px), float(py), float(yaw))
+        u = self.agent.u_applied * self.unit
+        return Pose(t, pose.x + tau * float(u[0]), pose.y + tau * float(u[1]), pose.yaw)
+
     def point(self, pose: Pose) -> Array:
         """The controlled point [fleet unit] of a pose [m]: the body centre, or l ahead of it (unicycles)."""
         x = np.array([pose.x, pose.y]) / self.unit
@@ -212,6 +228,7 @@ class RobotNode:
         if pose is None:
             self.report.no_pose += 1
             return Twist(0.0, 0.0, 0.0)
+        pose = self.predicted(pose, t)
         x = self.point(pose)
         live, silent = self.table.split(t, self.fleet.dt)
         sc, scale = self.fleet.scenario, 1.0 / self.unit

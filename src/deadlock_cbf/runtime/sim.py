@@ -3,7 +3,8 @@
 :class:`SimulatedRobots` integrates every robot of a fleet with the simulator's dynamics (unicycles exactly for
 (v, ω) held between commands; single integrators) at ``sim.rate_hz`` from the newest command each robot received,
 and produces the poses it publishes — with the fleet file's faults: a uniform position error of at most
-``pose_noise`` [m], a delay of ``delay_s``, a loss probability, and robots that die at a given time (they stop,
+``pose_noise`` [m], a delay of ``delay_s``, a loss probability (the same delay and loss apply to the broadcasts
+every robot receives: :class:`Impaired`), and robots that die at a given time (they stop,
 their commands are ignored, nothing more is published for them; the transport also ends their liveliness).  A robot
 with no command for ``command_timeout_s`` stops (as a motor driver's watchdog does).  It records the true
 trajectory and reports collisions, the smallest separation and arrivals.
@@ -16,8 +17,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,7 +29,7 @@ from ..simulator import _unicycle_step, initial_poses
 from .fleet import Fleet
 from .wire import Pose, Twist
 
-__all__ = ["FleetReport", "LocalBackend", "LocalBus", "SimulatedRobots"]
+__all__ = ["FleetReport", "Impaired", "LocalBackend", "LocalBus", "SimulatedRobots", "run_local"]
 
 Array = NDArray[np.float64]
 
@@ -198,6 +200,30 @@ class LocalBackend:
         self.bus.backends.pop(self.name, None)
 
 
+class Impaired:
+    """A backend whose received broadcasts go through the fleet file's network faults: each is lost with
+    probability ``sim.loss`` and the others arrive ``sim.delay_s`` late (by ``clock`` [s])."""
+
+    def __init__(self, inner: Any, fleet: Fleet, name: str, clock: Callable[[], float]) -> None:
+        self.inner, self.clock = inner, clock
+        self.loss, self.delay = fleet.sim.loss, fleet.sim.delay_s
+        self.rng = np.random.default_rng([fleet.sim.seed, fleet.index(name)])
+        self.queue: deque[tuple[float, tuple[str, float, Broadcast]]] = deque()
+
+    def broadcasts(self) -> list[tuple[str, float, Broadcast]]:
+        now = self.clock()
+        for msg in self.inner.broadcasts():
+            if self.rng.uniform() >= self.loss:
+                self.queue.append((now + self.delay, msg))
+        out = []
+        while self.queue and self.queue[0][0] <= now + 1e-12:
+            out.append(self.queue.popleft()[1])
+        return out
+
+    def __getattr__(self, attr: str) -> Any:  # pose, departed, send, close, ready, ...
+        return getattr(self.inner, attr)
+
+
 def run_local(fleet: Fleet, duration_s: float | None = None, record: list[Array] | None = None,
               phases: Sequence[int] | None = None) -> FleetReport:
     """Every robot of ``fleet`` as a :class:`~deadlock_cbf.runtime.node.RobotNode` in this process with
@@ -209,7 +235,9 @@ def run_local(fleet: Fleet, duration_s: float | None = None, record: list[Array]
     from .node import RobotNode
 
     robots, bus = SimulatedRobots(fleet), LocalBus(fleet.names)
-    nodes = [RobotNode(fleet, name, bus.backend(name)) for name in fleet.names]
+    faulty = fleet.sim.loss > 0 or fleet.sim.delay_s > 0
+    nodes = [RobotNode(fleet, name, Impaired(bus.backend(name), fleet, name, lambda: robots.report.t)
+                       if faulty else bus.backend(name)) for name in fleet.names]
     sub = max(1, round(fleet.sim.rate_hz / fleet.rate_hz))
     h = fleet.dt / sub
     offset = np.zeros(len(nodes), dtype=np.int64) if phases is None else np.asarray(phases, dtype=np.int64) % sub

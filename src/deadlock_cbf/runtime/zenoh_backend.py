@@ -23,7 +23,7 @@ from typing import Any
 from ..agent import Broadcast
 from .fleet import Fleet
 from .node import NodeReport, Rate, RobotNode
-from .sim import SimulatedRobots
+from .sim import Impaired, SimulatedRobots
 from .wire import (
     PREFIX,
     Pose,
@@ -166,6 +166,8 @@ def run_agent(fleet: Fleet, name: str, out: Path | None = None, duration_s: floa
     rosbag2 (MCAP) folder of everything it received and sent (:mod:`.bags`)."""
     stop = _stop_flag()
     backend: Any = ZenohBackend(fleet, name)
+    if fleet.sim.loss > 0 or fleet.sim.delay_s > 0:  # the fleet's network faults on what it receives
+        backend = Impaired(backend, fleet, name, time.time)
     if bag is not None:
         from .bags import BagLog, Logged
 
