@@ -51,7 +51,8 @@ def launch(fleet: Fleet, fleet_file: Path, out: Path, hub: str | None = None, ti
     hub_args = ["--hub", hub] if hub else []
     sink = subprocess.DEVNULL if quiet else None
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    sim = subprocess.Popen(_cmd("fleet-sim", "--fleet", str(fleet_file), "--out", str(out),
+    wait = str(30 + 3 * len(fleet.names))  # seconds for every robot process to start and warm up
+    sim = subprocess.Popen(_cmd("fleet-sim", "--fleet", str(fleet_file), "--out", str(out), "--wait", wait,
                                 "--bag", str(out / "bags" / "fleet-sim"), *hub_args),
                            stdout=sink, stderr=sink, env=env)
     agents: list[subprocess.Popen] = []
@@ -62,7 +63,7 @@ def launch(fleet: Fleet, fleet_file: Path, out: Path, hub: str | None = None, ti
                 _cmd("agent", "--fleet", str(fleet_file), "--id", name, "--out", str(out),
                      "--bag", str(out / "bags" / name), *hub_args),
                 stdout=sink, stderr=sink, env=env))
-        limit = (fleet.duration_s + 60.0) if timeout_s is None else timeout_s
+        limit = (fleet.duration_s + 60.0 + 3 * len(fleet.names)) if timeout_s is None else timeout_s
         try:
             sim.wait(timeout=limit)
         except subprocess.TimeoutExpired:

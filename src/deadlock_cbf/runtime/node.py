@@ -137,6 +137,8 @@ class NodeReport:
     no_pose: int = 0  #: cycles without an own pose yet (zero command sent)
     reached_s: float | None = None  #: time of arrival [s since start]
     compute_ms: list[float] = field(default_factory=list)  #: controller time per cycle [ms]
+    #: pose stamp -> command sent, per cycle [ms]: transport, waiting for the cycle, and the cycle's own work
+    latency_ms: list[float] = field(default_factory=list)
     fallbacks: int = 0
 
     def summary(self) -> dict[str, object]:
@@ -144,7 +146,7 @@ class NodeReport:
         return {"robot": self.name, "cycles": self.cycles, "late_cycles": self.late, "no_pose_cycles": self.no_pose,
                 "reached_s": self.reached_s, "fallbacks": self.fallbacks,
                 "compute_ms_median": float(np.median(c)), "compute_ms_p99": float(np.percentile(c, 99)),
-                "compute_ms_max": float(c.max())}
+                "compute_ms_max": float(c.max()), **_percentiles("latency_ms", self.latency_ms)}
 
 
 def controller_of(fleet: Fleet) -> Controller:
@@ -228,6 +230,7 @@ class RobotNode:
         if pose is None:
             self.report.no_pose += 1
             return Twist(0.0, 0.0, 0.0)
+        begin, stamp = time.perf_counter(), pose.t
         pose = self.predicted(pose, t)
         x = self.point(pose)
         live, silent = self.table.split(t, self.fleet.dt)
@@ -251,6 +254,7 @@ class RobotNode:
         dt = self.fleet.dt
         ahead = self.agent.broadcast(x + dt * cmd.u)  # where it will be at t + dt (module docstring)
         self.backend.send(twist, _scaled(ahead, self.unit), t + dt)
+        self.report.latency_ms.append(1e3 * (t + time.perf_counter() - begin - stamp))
         if self.report.reached_s is None and np.linalg.norm(x - sc.goals[self.i]) <= self.tolerance:
             self.report.reached_s = t
         return twist
@@ -277,6 +281,13 @@ class RobotNode:
             rate.sleep()
         self.report.late = rate.late
         return self.report
+
+
+def _percentiles(name: str, values: list[float]) -> dict[str, float | None]:
+    v = np.asarray(values)
+    if not v.size:
+        return {f"{name}_median": None, f"{name}_p99": None}
+    return {f"{name}_median": float(np.median(v)), f"{name}_p99": float(np.percentile(v, 99))}
 
 
 def _scaled(b: Broadcast, s: float) -> Broadcast:

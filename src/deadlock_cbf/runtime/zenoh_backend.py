@@ -205,7 +205,8 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
                   bag: Path | None = None) -> dict:
     """The simulated robots as one Zenoh peer listening on the hub: it waits (at most ``wait_s``) for every robot
     process's liveliness, then integrates the received commands and publishes poses (stamped with the wall
-    clock) at ``sim.rate_hz`` until every live robot arrived or the fleet's duration ends; robots that die are
+    clock when taken: a delayed pose arrives with its old stamp)
+    at ``sim.rate_hz`` until every live robot arrived or the fleet's duration ends; robots that die are
     told to exit.  ``bag``: a rosbag2 of the true poses (``/<robot>/pose_true``, stamped with the simulated time).
     Returns the summary."""
     zenoh = _zenoh()
@@ -258,7 +259,8 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
         robots.advance(dt)
         truth()
         for n, pose in robots.publish():
-            pose_pubs[n].put(encode_pose(pose._replace(t=epoch0 + pose.t)))
+            age = robots.report.t - pose.t  # > 0 for a delayed pose: it keeps the stamp of when it was taken
+            pose_pubs[n].put(encode_pose(pose._replace(t=time.time() - age)))
         for n in robots.report.dead:
             if n not in told:
                 stop_pubs[n].put(b"")
