@@ -306,3 +306,90 @@ def test_fleet_of_processes_over_zenoh(tmp_path, fault):
     m = json.loads((tmp_path / "report" / "metrics.json").read_text())
     assert m["unreadable_bags"] == dead and m["collisions"] == 0 and m["n_agents"] == 4
     assert math.isfinite(m["min_separation"])
+
+
+def test_runtime_command_line_errors_and_local_fleet(tmp_path, capsys):
+    import json
+    from pathlib import Path
+
+    from deadlock_cbf.cli import main
+
+    example = str(Path(__file__).parents[1] / "examples" / "fleet.yaml")
+    assert main(["agent", "--fleet", str(tmp_path / "nope.yaml"), "--id", "r0"]) == 2
+    assert "fleet file not found" in capsys.readouterr().err
+    assert main(["agent", "--fleet", example, "--id", "r9"]) == 2
+    assert "no robot named 'r9'" in capsys.readouterr().err
+    assert main(["fleet", "--fleet", example, "--hub", "7450", "--out", str(tmp_path / "x")]) == 2
+    assert "--hub must be a Zenoh endpoint" in capsys.readouterr().err
+    assert main(["fleet-report", str(tmp_path), "--out", str(tmp_path / "r")]) == 2
+    assert "not the output of 'deadlock-cbf fleet'" in capsys.readouterr().err
+    assert main(["fleet", "--fleet", example, "--local", "--out", str(tmp_path / "local")]) == 0
+    res = json.loads((tmp_path / "local" / "fleet.json").read_text())["sim"]
+    assert res["all_home"] and res["collisions"] == 0 and res["min_control_separation_m"] > 0
+
+
+def test_rclpy_backend_against_a_stand_in_rclpy(monkeypatch):
+    """The rclpy backend's wiring, against stand-ins with rclpy's and geometry_msgs' interfaces (no ROS here):
+    the pose callback only stores; pose() spins without blocking; send() publishes the command on
+    /<robot>/cmd_vel and the broadcast on the Zenoh side."""
+    import sys
+    import types
+    from types import SimpleNamespace as NS
+
+    def vec():
+        return NS(x=0.0, y=0.0, z=0.0)
+
+    class TwistMsg:
+        def __init__(self):
+            self.linear, self.angular = vec(), vec()
+
+    class TwistStampedMsg:
+        def __init__(self):
+            self.header, self.twist = NS(stamp=NS(sec=0, nanosec=0), frame_id=""), TwistMsg()
+
+    log: dict = {"spins": [], "published": []}
+
+    class Node:
+        def create_subscription(self, msgtype, topic, callback, depth):
+            log["sub"] = (msgtype.__name__, topic)
+            log["callback"] = callback
+
+        def create_publisher(self, msgtype, topic, depth):
+            log["pub"] = (msgtype.__name__, topic)
+            return NS(publish=log["published"].append)
+
+        def destroy_node(self):
+            log["destroyed"] = True
+
+    rclpy = types.ModuleType("rclpy")
+    rclpy.ok, rclpy.init = (lambda: False), (lambda: log.setdefault("init", True))
+    rclpy.create_node = lambda name: (log.setdefault("node", name), Node())[1]
+    rclpy.spin_once = lambda node, timeout_sec: log["spins"].append(timeout_sec)
+    gm = types.ModuleType("geometry_msgs")
+    gm.msg = types.ModuleType("geometry_msgs.msg")
+    gm.msg.PoseStamped, gm.msg.Twist, gm.msg.TwistStamped = type("PoseStamped", (), {}), TwistMsg, TwistStampedMsg
+    for mod, obj in (("rclpy", rclpy), ("geometry_msgs", gm), ("geometry_msgs.msg", gm.msg)):
+        monkeypatch.setitem(sys.modules, mod, obj)
+    from deadlock_cbf.runtime.ros2_node import RclpyBackend
+
+    sent: list = []
+    zen = NS(broadcasts=lambda: [], departed=lambda: [], send_broadcast=lambda b, t: sent.append((b, t)),
+             close=lambda: log.setdefault("zenoh_closed", True), ready=lambda: log.setdefault("ready", True))
+    fleet = fleet_from_mapping(_fleet(transport={"cmd_vel": "TwistStamped"}))
+    be = RclpyBackend(fleet, "b", zen)
+    assert log["sub"] == ("PoseStamped", "/b/pose") and log["pub"] == ("TwistStampedMsg", "/b/cmd_vel")
+    assert be.pose() is None and log["spins"] == [0.0]
+    yaw = 0.7
+    log["callback"](NS(header=NS(stamp=NS(sec=3, nanosec=250_000_000)),
+                       pose=NS(position=NS(x=1.5, y=-2.0, z=0.0),
+                               orientation=NS(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)))))
+    p = be.pose()
+    assert (p.t, p.x, p.y) == (3.25, 1.5, -2.0) and p.yaw == pytest.approx(yaw)
+    b = Broadcast(x=np.zeros(2), u=np.zeros(2), risk=0.0, radius=0.1)
+    be.send(wire.Twist(0.4, 0.0, -0.9), b, t=5.5)
+    msg = log["published"][0]
+    assert (msg.twist.linear.x, msg.twist.angular.z) == (0.4, -0.9)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (5, 500_000_000) and sent == [(b, 5.5)]
+    be.ready()
+    be.close()
+    assert log["ready"] and log["destroyed"] and log["zenoh_closed"]

@@ -25,6 +25,8 @@ def add_parsers(sub: Any) -> None:
                                                                  "the fleet's duration + 60 s)")
     ag.add_argument("--out", default=None, help="folder for this robot's report (agent-NAME.json)")
     ag.add_argument("--bag", default=None, help="rosbag2 (MCAP) folder to write of what it received and sent")
+    ag.add_argument("--rclpy", action="store_true", help="own pose and cmd_vel through a sourced ROS 2 install "
+                                                         "(rclpy); broadcasts stay on Zenoh")
     fs = sub.add_parser("fleet-sim", help="simulated robots (the simulator's dynamics) as a Zenoh peer")
     fs.add_argument("--fleet", required=True)
     fs.add_argument("--hub", **hub)
@@ -75,7 +77,14 @@ def dispatch(args: argparse.Namespace) -> None:
         from .zenoh_backend import run_agent
 
         fleet.index(args.id)  # a clear error before any network
-        report = run_agent(fleet, args.id, out, args.duration, None if args.bag is None else Path(args.bag))
+        if args.rclpy:
+            try:
+                import rclpy  # noqa: F401
+            except ImportError:
+                raise DeadlockCBFError("--rclpy needs a sourced ROS 2 install (rclpy not found); without it the "
+                                       "agent speaks rmw_zenoh directly: set fleet.transport.ros2_domain") from None
+        report = run_agent(fleet, args.id, out, args.duration, None if args.bag is None else Path(args.bag),
+                           rclpy=args.rclpy)
         print(json.dumps(report.summary()))
     elif args.command == "fleet-sim":
         from .zenoh_backend import run_fleet_sim

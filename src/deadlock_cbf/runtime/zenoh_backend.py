@@ -145,6 +145,9 @@ class ZenohBackend:
 
     def send(self, cmd: Twist, broadcast: Broadcast, t: float) -> None:
         self.cmd_pub.put(encode_twist(cmd, self.stamped, t))
+        self.send_broadcast(broadcast, t)
+
+    def send_broadcast(self, broadcast: Broadcast, t: float) -> None:
         self.bcast_pub.put(encode_broadcast(broadcast, t))
 
     def close(self) -> None:
@@ -160,12 +163,17 @@ def _stop_flag() -> threading.Event:
 
 
 def run_agent(fleet: Fleet, name: str, out: Path | None = None, duration_s: float | None = None,
-              bag: Path | None = None) -> NodeReport:
+              bag: Path | None = None, rclpy: bool = False) -> NodeReport:
     """Robot ``name``'s process: its node on Zenoh at the fleet's rate until the duration ends, SIGTERM, or the
     simulator says it died (then it exits at once without closing, as a robot that loses power); ``bag``: the
-    rosbag2 (MCAP) folder of everything it received and sent (:mod:`.bags`)."""
+    rosbag2 (MCAP) folder of everything it received and sent (:mod:`.bags`); ``rclpy``: own pose and command
+    through a ROS 2 install (:mod:`.ros2_node`), broadcasts on Zenoh."""
     stop = _stop_flag()
     backend: Any = ZenohBackend(fleet, name)
+    if rclpy:
+        from .ros2_node import RclpyBackend
+
+        backend = RclpyBackend(fleet, name, backend)
     if fleet.sim.loss > 0 or fleet.sim.delay_s > 0:  # the fleet's network faults on what it receives
         backend = Impaired(backend, fleet, name, time.time)
     if bag is not None:
