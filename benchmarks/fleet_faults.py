@@ -59,7 +59,8 @@ def main() -> None:
                                  stop_when_settled=True))
     lines = [f"Loopback fleet `examples/fleet.yaml`, {args.trials} seeded trials per fault; lengths in metres. "
              f"The simulator on the same scenario: all home {m['all_reached']}, slowest "
-             f"{max(m['time_to_goal']):.2f} s, smallest controlled-disc gap to a robot or the post {m['min_separation'] * 0.1:.3f} m (the gaps below: between robots).", "",
+             f"{max(m['time_to_goal']):.2f} s, smallest controlled-disc gap to a robot or the post "
+             f"{m['min_separation'] * 0.1:.3f} m (the gaps below: between robots).", "",
              "| fault | runs | runs with a collision | smallest body gap [m] | smallest controlled-disc gap [m] | "
              "live robots home | slowest arrival [s] (median) | most late cycles of an agent |",
              "|---|---|---|---|---|---|---|---|"]
