@@ -270,7 +270,7 @@ def commands(p: Params, method: str, obs):
     if p.formulation == "roundabout" and d == 3:
         rate = np.where(fb, p.omega_c if method != "clf-cbf" else 0.0, om[:, 0])
         om = rate[:, None] * qp.axis
-    if p.formulation == "roundabout":  # least violation: min ‖u‖² + M σ², −n̂ᵀu ≤ b/‖a‖ + σ, σ ≥ 0, bounds hard
+    if p.formulation == "roundabout":  # least violation: min ‖u‖² + M σ², −n̂ᵀu ≤ b/‖a‖ + σ (σ/10 firm), σ ≥ 0
         import daqp
 
         lay = qp.layout
@@ -278,7 +278,10 @@ def commands(p: Params, method: str, obs):
             rows = np.flatnonzero(qp.present[i, lay.cbf]) + lay.cbf.start
             a = qp.A[i, rows, :d]
             norm = np.linalg.norm(a, axis=1)
-            G = [np.hstack([a / norm[:, None], -np.ones((len(rows), 1))]), np.hstack([np.zeros((1, d)), [[-1.0]]])]
+            # obstacles and non-cooperative agents (firm slots) are relaxed 10 times less than neighbours
+            firm = (obs.other_static & obs.mask)[i, rows - lay.cbf.start]
+            slack = -np.where(firm, 0.1, 1.0)[:, None]
+            G = [np.hstack([a / norm[:, None], slack]), np.hstack([np.zeros((1, d)), [[-1.0]]])]
             h = [qp.b[i, rows] / norm, [0.0]]
             if lay.bounded:
                 G.append(np.hstack([np.vstack([np.eye(d), -np.eye(d)]), np.zeros((2 * d, 1))]))

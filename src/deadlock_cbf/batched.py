@@ -23,6 +23,8 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+
 __all__ = ["solve_qp_batch", "active_rows", "active_one", "workspace", "solve_one", "PARALLEL_MIN", "chunks"]
 
 _OPT, _INFEAS, _FAIL = 0, 1, 2

@@ -16,10 +16,8 @@ import warnings
 from collections.abc import Sequence
 
 from . import __version__
-from .builtins import BUILTINS
-from .controller import METHODS
 from .errors import DeadlockCBFError
-from .params import DEFAULT_PRESET, PARAM_DOCS, PRESETS
+from .params import DEFAULT_PRESET, METHODS, PARAM_DOCS, PRESETS
 
 __all__ = ["main", "build_parser"]
 
@@ -85,6 +83,7 @@ def _bench(args: argparse.Namespace) -> None:
 
 
 def _list() -> None:
+    from .builtins import BUILTINS
     from .robots import PROFILES
 
     width = max(len(n) for n in (*BUILTINS, *PROFILES))

@@ -32,7 +32,7 @@ from .errors import InvalidInputError, InvalidParameterError
 from .fallback import commands_from, relax_infeasible, within_limits
 from .formulations import FORMULATIONS, Formulation
 from .observation import Observation, ObservationBatch
-from .params import Params
+from .params import METHODS, Params
 from .qp import QPBatch, RowLayout
 from .solvers import ACTIVE_TOL, FAILED, INFEASIBLE, QPSolution, get_backend, solution_from, solve_batch
 
@@ -40,7 +40,6 @@ __all__ = ["METHODS", "Controller", "CommandBatch", "Command"]
 
 Array = NDArray[np.float64]
 
-METHODS: tuple[str, ...] = ("clf-cbf", "deadlock-resolution", "adaptive")
 
 _NO_RISK = np.zeros(0)
 

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
+from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .qp import QPBatch
 
 if TYPE_CHECKING:

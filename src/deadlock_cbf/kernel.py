@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import overload
 
+from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .batched import PARALLEL_MIN, active_one, chunks, solve_one, workspace
 from .equations.rows import limit_rows
 from .fallback import finish_one

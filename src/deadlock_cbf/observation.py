@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .errors import InvalidInputError
 from .kernel import ObsArrays
 from .rotation import rot2

@@ -28,6 +28,9 @@ import numpy as np
 
 from .errors import InvalidParameterError
 
+#: the three methods of the paper: plain CLF-CBF, always-on resolution (Reis et al.), the adaptive switch (Eq. 20)
+METHODS: tuple[str, ...] = ("clf-cbf", "deadlock-resolution", "adaptive")
+
 __all__ = ["Params", "preset", "PRESETS", "DEFAULT_PRESET", "PARAM_DOCS"]
 
 # name -> (symbol, unit, meaning).  The single source of the parameter documentation (README, CLI help).
@@ -223,15 +226,38 @@ def _as_center(value: Any) -> tuple[float, ...]:
     return center
 
 
-#: The authors' values (reference.md §2): units metres x 10, r = 2, dt = 0.05 s.
-_PAPER = Params(
-    gamma=1.0, alpha=1.0, beta=1.0, p=1.0, q=10.0, epsilon=0.1, psi_width=1.0, psi_min=1e-12,
-    phi=2000.0, c=1960.0, steepness=10.0, zeta_min=1e-3, omega_c=0.1, theta0=math.pi / 2,
-    rotation_center=None, responsibility="equal", sensing_radius=None, u_max=None, formulation="paper",
-)
+def _paper() -> Params:
+    """The authors' values (reference.md §2): units metres x 10, r = 2, dt = 0.05 s."""
+    return Params(
+        gamma=1.0, alpha=1.0, beta=1.0, p=1.0, q=10.0, epsilon=0.1, psi_width=1.0, psi_min=1e-12,
+        phi=2000.0, c=1960.0, steepness=10.0, zeta_min=1e-3, omega_c=0.1, theta0=math.pi / 2,
+        rotation_center=None, responsibility="equal", sensing_radius=None, u_max=None, formulation="paper",
+    )
+
+
+class _Presets(Mapping[str, Params]):
+    """The presets, each built on first use: building a Params validates it against the formulations, whose
+    modules hold compiled kernels — a command line that only prints its help must not import them."""
+
+    _make = {"paper": _paper, "roundabout": Params}
+
+    def __init__(self) -> None:
+        self._built: dict[str, Params] = {}
+
+    def __getitem__(self, name: str) -> Params:
+        if name not in self._built:
+            self._built[name] = self._make[name]()
+        return self._built[name]
+
+    def __iter__(self) -> Any:
+        return iter(self._make)
+
+    def __len__(self) -> int:
+        return len(self._make)
+
 
 #: presets by the formulation they select; the library's default is :data:`DEFAULT_PRESET`
-PRESETS: dict[str, Params] = {"paper": _PAPER, "roundabout": Params()}
+PRESETS: Mapping[str, Params] = _Presets()
 DEFAULT_PRESET = "roundabout"
 
 

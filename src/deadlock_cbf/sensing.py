@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .observation import ObservationBatch
 from .spatial import within_reach
 

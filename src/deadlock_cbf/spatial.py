@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
+from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .batched import PARALLEL_MIN, chunks
 
 __all__ = ["within_reach"]

@@ -14,6 +14,8 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
+from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+
 __all__ = ["distance_barrier", "barrier_rate", "other_rate", "pair_barrier", "register_barrier"]
 
 

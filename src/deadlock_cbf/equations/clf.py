@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .so import o_column
 
 __all__ = ["goal_clf", "rotated_clf"]

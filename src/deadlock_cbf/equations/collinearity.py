@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+
 __all__ = ["collinearity", "psi", "aux_gradient", "DEGENERATE_SIN2"]
 
 #: Remark 3: a present auxiliary row with D ≤ DEGENERATE_SIN2 · ½‖a‖²‖b‖² (sin² of the angle) triggers the fallback

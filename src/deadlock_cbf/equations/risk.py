@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+
 __all__ = ["risk_term", "indicator", "responsibility", "RISK_FLOOR"]
 
 #: risks are clamped to at least this before forming W_i = R_j / (R_i + R_j) (reference.md pitfall 6)

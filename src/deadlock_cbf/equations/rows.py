@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+
 __all__ = ["cleared", "clf_row", "cbf_row", "aux_row", "box_rows", "limit_rows", "cost"]
 
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+
 __all__ = ["o_column", "rotation_angle", "turn_axis", "axis_rotation", "VERTICAL_COS"]
 
 #: 3D turning axis: e_z made normal to the goal direction, or e_x when |cos(goal direction, e_z)| exceeds this

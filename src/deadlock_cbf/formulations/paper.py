@@ -13,7 +13,10 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numba import njit
 
-from .. import kernel
+from .. import (
+    _numba_cache,  # noqa: F401 - before any compiled function: the cache's locators
+    kernel,
+)
 from ..equations.barrier import barrier_rate, other_rate, pair_barrier
 from ..equations.clf import goal_clf, rotated_clf
 from ..equations.collinearity import DEGENERATE_SIN2, aux_gradient, collinearity, psi

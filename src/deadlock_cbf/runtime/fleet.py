@@ -34,8 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..controller import METHODS
 from ..errors import ScenarioError
+from ..params import METHODS
 from ..scenario_file import from_mapping, read_yaml
 from ..scenarios import Scenario
 
