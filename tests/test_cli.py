@@ -101,15 +101,17 @@ def test_refuses_nonempty_out(tmp_path, capsys):
     assert (out / "keep.txt").exists()
 
 
-def test_reproduce_quick(tmp_path):
+def test_reproduce_quick(tmp_path, capsys):
+    """A quick smoke run writes everything but judges no claim: 150-step runs of N = 4, 5 say nothing about
+    claims made at t = 500 for N up to 12."""
     out = tmp_path / "rep"
     assert main(["reproduce", "--quick", "--jobs", "1", "--out", str(out)]) == 0
+    assert "claims are judged by the full run only" in capsys.readouterr().out
     s = json.loads((out / "summary.json").read_text())
     assert set(s["presets"]) == {"paper", "roundabout"}
-    for p in s["presets"].values():
-        assert set(p["claims"]) == {"clf_cbf_stalls_near_t70", "both_resolutions_reach_goals",
-                                    "adaptive_converges_earlier", "adaptive_lower_distance_up_to_12"}
-    assert (out / "summary.md").read_text().startswith("# Reproduction")
+    assert all(p["claims"] is None for p in s["presets"].values())
+    md = (out / "summary.md").read_text()
+    assert md.startswith("# Reproduction") and "judged by the full run only" in md and "| claim |" not in md
     for png in ("fig1a_distance.png", "fig1b_zeta.png", "fig4_final_distance.png", "fig2_trajectories_paper.png",
                 "fig3_snapshots_paper.png", "robot_obstacle_swap_paper.png"):
         assert (out / png).exists(), png
@@ -138,3 +140,27 @@ def test_internal_errors_are_one_line_unless_debug(monkeypatch, capsys, tmp_path
     with pytest.raises(RuntimeError, match="a bug"):
         main(["--debug", *argv])
     assert list(tmp_path.iterdir()) == []
+
+
+def test_claims_of_the_committed_full_run_are_recomputed_from_its_numbers():
+    """The claim verdicts of docs/results/reproduce (the full run) follow from its own Fig. 1 and Fig. 4 numbers."""
+    from pathlib import Path
+
+    from deadlock_cbf.reproduce import _claims
+
+    s = json.loads((Path(__file__).parents[1] / "docs" / "results" / "reproduce" / "summary.json").read_text())
+    for p in s["presets"].values():
+        assert _claims(p["fig1"], p["fig4"]) == p["claims"]
+
+
+@pytest.mark.parametrize("scenario, method, steps, outcome", [
+    ("head-on", "clf-cbf", 10, "unfinished"),    # still on its way when the run ends
+    ("head-on", "clf-cbf", 400, "deadlocked"),   # the symmetric head-on stalls plain CLF-CBF
+    ("head-on", "adaptive", 400, "reached"),
+])
+def test_run_says_its_outcome(tmp_path, capsys, scenario, method, steps, outcome):
+    out = tmp_path / "o"
+    assert main(["run", scenario, "--method", method, "--steps", str(steps), "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["outcome"] == outcome and m["deadlocked"] == (outcome == "deadlocked")
+    assert json.loads(capsys.readouterr().out.splitlines()[0])["outcome"] == outcome

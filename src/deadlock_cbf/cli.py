@@ -153,8 +153,8 @@ def _run(args: argparse.Namespace) -> None:
                    faults=parse_faults(args.fault))
         metrics = write_run(traj, tmp, {"preset": preset_name, "seed": args.seed, "solver": args.solver},
                             plot=args.plot, animate=args.animate)
-    keys = ("all_reached", "mean_final_distance", "min_separation", "collisions", "deadlocked", "fallbacks",
-            "wall_time_s")
+    keys = ("outcome", "all_reached", "mean_final_distance", "min_separation", "collisions", "deadlocked",
+            "fallbacks", "wall_time_s", "warmup_s")
     print(json.dumps({k: metrics[k] for k in keys}))
     print(f"wrote {args.out}")
 
@@ -172,8 +172,11 @@ def _reproduce(args: argparse.Namespace) -> None:
     with output_dir(args.out, args.overwrite) as tmp, tqdm(total=total, desc="reproduce", unit="job") as bar:
         summary = reproduce(tmp, jobs=args.jobs, progress=bar.update, **kw)  # type: ignore[arg-type]
     for p, res in summary["presets"].items():
-        held = [k for k, v in res["claims"].items() if v["held"]]
-        print(f"{p}: claims reproduced {len(held)}/4: {', '.join(held) or 'none'}")
+        if res["claims"] is None:  # 150-step runs of N = 4, 5 say nothing of claims made at t = 500, N up to 12
+            print(f"{p}: quick smoke run (N = 4, 5; 2 trials; 150 steps): the claims are judged by the full run only")
+        else:
+            held = [k for k, v in res["claims"].items() if v["held"]]
+            print(f"{p}: claims reproduced {len(held)}/4: {', '.join(held) or 'none'}")
     print(f"wrote {args.out} (summary.md, summary.json, figures)")
 
 

@@ -3,9 +3,12 @@
 * ``reached``: final distance to goal ≤ the scenario's goal tolerance; ``time_to_goal``: first time [s] at which the
   distance drops to the tolerance and stays there until the end (null if never).
 * ``min_separation``: minimum over time of centre distance − sum of (control) radii over all agent pairs and
-  agent–obstacle pairs; ``collisions``: number of pairs that ever overlap by more than 1e-6.
+  agent–obstacle pairs (rounding errors above −1e-9 read 0); ``collisions``: number of pairs that ever overlap by
+  more than 1e-6.
 * ``deadlocked``: not every agent arrived, and over the last window (max(20, steps/5) steps) the mean distance to
   goal fell by less than 1 % of its initial value — the agents stall (or circle) without progress.
+* ``outcome``: ``"reached"``, ``"deadlocked"``, or ``"unfinished"`` — not every agent arrived but they were still
+  making progress when the run ended (give it more steps).
 * ``path_ratio``: path length over straight-line start–goal distance per agent; ``zeta_switches``: number of times
   ζ_i crosses ½, summed over agents; ``time_zeta_high_s``: time with ζ_i > ½, averaged over agents.
 * ``smoothness``: per-agent speed and turn-rate extremes, command rates, ω sign changes per second and the
@@ -95,6 +98,8 @@ def compute_metrics(traj: Trajectory, **meta: Any) -> dict[str, Any]:
     tol = sc.tolerance
     reached = dist[-1] <= tol
     min_sep, collisions = separations(traj)
+    if -1e-9 < min_sep < 0.0:  # a rounding error of touching discs, not an overlap
+        min_sep = 0.0
     mean_dist = dist.mean(axis=1)
     window = min(traj.steps, max(20, traj.steps // 5))
     progress = mean_dist[-window - 1] - mean_dist[-1]
@@ -122,6 +127,7 @@ def compute_metrics(traj: Trajectory, **meta: Any) -> dict[str, Any]:
         "min_separation": min_sep,
         "collisions": collisions,
         "deadlocked": deadlocked,
+        "outcome": "reached" if reached.all() else ("deadlocked" if deadlocked else "unfinished"),
         "fallbacks": int(traj.fallback.sum()),
         "path_ratio": (path / np.where(straight > 0, straight, np.nan)).tolist(),
         "zeta_switches": switches,

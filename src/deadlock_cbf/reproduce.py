@@ -142,6 +142,8 @@ def reproduce(
     """Run every experiment, write the figures, ``summary.json`` and ``summary.md`` into the folder ``out``."""
     from . import plotting
 
+    # the claims are about t = 500 and N = 4…12: a smaller run (--quick) does not judge them
+    full = steps >= 500 and set(range(4, 13)) <= set(ns)
     work = sorted(_jobs(ns, trials, steps), key=lambda j: -j.n * max(len(j.seeds), 1))  # longest first
     workers = jobs if jobs is not None else min(2, os.cpu_count() or 1)
     results: list[tuple[Job, Any]] = []
@@ -181,7 +183,7 @@ def reproduce(
                                            "collisions", "fallbacks")}
         summary["presets"][p] = {"params": preset(p).to_dict(), "fig1": fig1,
                                  "fig4": {m: {str(n): v for n, v in rows.items()} for m, rows in fig4.items()},
-                                 "robot": robot, "claims": _claims(fig1, fig4)}
+                                 "robot": robot, "claims": _claims(fig1, fig4) if full else None}
     fig4_rows = {p: {m: {int(n): (v["mean"], v["min"], v["max"]) for n, v in summary["presets"][p]["fig4"][m].items()}
                      for m in METHODS} for p in PRESETS}
     _figures(plotting, out, swaps, robots, fig4_rows)
@@ -272,6 +274,9 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         for m, r in res["robot"].items():
             lines.append(f"| {m} | {r['all_reached']} | {_fmt(r['mean_final_distance'])} | "
                          f"{r['min_separation']:.3g} | {r['collisions']} | {r['fallbacks']} |")
+        if res["claims"] is None:
+            lines += ["", "The paper's claims (t = 500, N = 4…12) are judged by the full run only."]
+            continue
         lines += ["", "### The paper's claims", "", "| claim | reproduced | evidence |", "|---|---|---|"]
         for name, c in res["claims"].items():
             lines.append(f"| {name} | {'yes' if c['held'] else '**no**'} | {c['evidence']} |")
