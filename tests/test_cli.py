@@ -164,3 +164,15 @@ def test_run_says_its_outcome(tmp_path, capsys, scenario, method, steps, outcome
     m = json.loads((out / "metrics.json").read_text())
     assert m["outcome"] == outcome and m["deadlocked"] == (outcome == "deadlocked")
     assert json.loads(capsys.readouterr().out.splitlines()[0])["outcome"] == outcome
+
+
+def test_compilation_is_announced_on_a_cold_cache(tmp_path, capsys, monkeypatch):
+    from deadlock_cbf import _numba_cache
+
+    monkeypatch.setattr(_numba_cache, "cache_is_warm", lambda: False)
+    assert main(["run", "head-on", "--method", "adaptive", "--steps", "5", "--out", str(tmp_path / "c")]) == 0
+    err = capsys.readouterr().err
+    assert "compiling the kernels" in err and "compiled in" in err and "warmup_s" in err
+    monkeypatch.setattr(_numba_cache, "cache_is_warm", lambda: True)
+    assert main(["run", "head-on", "--method", "adaptive", "--steps", "5", "--out", str(tmp_path / "w")]) == 0
+    assert "compil" not in capsys.readouterr().err

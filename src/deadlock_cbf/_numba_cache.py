@@ -22,7 +22,7 @@ from typing import Any
 
 from numba.core import caching, types
 
-__all__ = ["EXTRA_SOURCES", "add_source", "package_stamp"]
+__all__ = ["EXTRA_SOURCES", "add_source", "announce_compilation", "cache_is_warm", "package_stamp"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -94,3 +94,26 @@ def _save_unless_foreign(self: Any, sig: Any, data: Any) -> None:
 
 if getattr(_save, "__name__", "") != "_save_unless_foreign":
     caching.Cache._save_overload = _save_unless_foreign  # type: ignore[method-assign]
+
+
+def cache_is_warm() -> bool:
+    """Whether the on-disk cache holds the engine's kernels for the installed sources (False: the next run compiles
+    them, about a minute on a 2-core machine).  Reads numba's cache index of the drivers; True when unsure."""
+    try:
+        from . import kernel
+
+        entries = (kernel._solve_serial, kernel._rows, kernel.single)  # whichever a run called at the top
+        return any(f._cache._cache_file._load_index() for f in entries)
+    except Exception:  # noqa: BLE001 - numba internals: never let the check itself fail a run
+        return True
+
+
+def announce_compilation(stream: Any = None) -> bool:
+    """Print one line if the kernels are about to be compiled; returns whether it did."""
+    import sys
+
+    if cache_is_warm():
+        return False
+    print("deadlock-cbf: compiling the kernels (once per install or upgrade, about a minute on 2 cores) ...",
+          file=stream or sys.stderr, flush=True)
+    return True

@@ -148,9 +148,15 @@ def _run(args: argparse.Namespace) -> None:
 
     scenario = resolve_scenario(args.scenario, args.agents, args.seed, args.robot)
     params, preset_name = resolve_params(scenario, args.preset, parse_set(args.set))
+    from ._numba_cache import announce_compilation
+
+    cold = announce_compilation()
     with output_dir(args.out, args.overwrite) as tmp:
         traj = run(scenario, args.method, params, steps=args.steps, solver=args.solver,
                    faults=parse_faults(args.fault))
+        if cold:
+            print(f"deadlock-cbf: compiled in {traj.warmup_s:.0f} s (metrics.json: warmup_s; wall_time_s excludes it)",
+                  file=sys.stderr)
         metrics = write_run(traj, tmp, {"preset": preset_name, "seed": args.seed, "solver": args.solver},
                             plot=args.plot, animate=args.animate)
     keys = ("outcome", "all_reached", "mean_final_distance", "min_separation", "collisions", "deadlocked",
@@ -169,6 +175,9 @@ def _reproduce(args: argparse.Namespace) -> None:
         raise DeadlockCBFError(f"--jobs must be a positive number of worker processes. Got {args.jobs}")
     kw = {"ns": (4, 5), "trials": 2, "steps": 150} if args.quick else {}
     total = len(_jobs(kw.get("ns", range(4, 13)), kw.get("trials", 10), kw.get("steps", 500)))  # type: ignore[arg-type]
+    from ._numba_cache import announce_compilation
+
+    announce_compilation()  # the workers compile before the first job completes
     with output_dir(args.out, args.overwrite) as tmp, tqdm(total=total, desc="reproduce", unit="job") as bar:
         summary = reproduce(tmp, jobs=args.jobs, progress=bar.update, **kw)  # type: ignore[arg-type]
     for p, res in summary["presets"].items():
