@@ -102,7 +102,7 @@ def cache_is_warm() -> bool:
     try:
         from . import kernel
 
-        entries = (kernel._solve_serial, kernel._rows, kernel.single)  # whichever a run called at the top
+        entries: tuple[Any, ...] = (kernel._solve_serial, kernel._rows, kernel.single)  # a run's top-level calls
         return any(f._cache._cache_file._load_index() for f in entries)
     except Exception:  # noqa: BLE001 - numba internals: never let the check itself fail a run
         return True
