@@ -195,7 +195,9 @@ def test_trajectory_plot_shows_headings_and_movers():
     uni = simulate(builtin("obstacle-swap"), Controller("adaptive"), steps=40)
     ax = uni.plot()
     assert sum(isinstance(c, Quiver) for c in ax.collections) == 4  # one heading series per robot
-    assert ax.get_xlabel() == "x [length]" and ax.get_ylabel() == "y [length]"
+    assert ax.get_xlabel() == "x [length; 1 = 0.1 m]" and ax.get_ylabel() == "y [length; 1 = 0.1 m]"
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["start", "goal", "disc now", "obstacle", "heading"]
     walker = Mover(start=[-15.0, 0.5], radius=1.0, velocity=[1.0, 0.0])
     run = simulate(dataclasses.replace(builtin("circle-swap", 4), movers=(walker,)), Controller("adaptive"), steps=30)
     ax = run.plot()
@@ -225,3 +227,20 @@ def test_tracking_mode_tracks_the_clf_optimum_in_free_space():
     track = Controller("adaptive", preset("roundabout").replace(clf_mode="track")).command(obs)
     np.testing.assert_allclose(track.u, slack.u, atol=1e-9)
     np.testing.assert_allclose(track.omega, slack.omega, atol=1e-9)
+
+
+def test_plots_of_3d_runs_and_many_agents(tmp_path):
+    """A 3-D run is drawn in 3-D axes with three labelled axes; 16 agents get 16 distinct colours; time axes are in
+    seconds and the distance plot shows the spread over agents."""
+    from deadlock_cbf.plotting import agent_colors, save_run_plots
+
+    run3 = simulate(builtin("sphere-swap", 6), Controller("adaptive"), steps=20)
+    ax = run3.plot()
+    assert ax.name == "3d" and ax.get_zlabel() == "z [length]"
+    assert len({tuple(c) for c in agent_colors(16)}) == 16
+    run = simulate(builtin("circle-swap", 4), Controller("adaptive"), steps=30)
+    ax = run.plot(kind="distance")
+    assert ax.get_xlabel() == "time t [s]"
+    assert ax.get_lines()[0].get_xdata()[-1] == pytest.approx(run.t[-1])
+    assert run.plot(kind="zeta").get_xlabel() == "time t [s]"
+    assert [p.name for p in save_run_plots(run3, tmp_path)] == ["trajectories.png", "distance.png", "zeta.png"]

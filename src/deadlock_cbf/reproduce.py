@@ -206,14 +206,18 @@ def _figures(plotting: Any, out: Path, swaps: dict[str, dict[str, Trajectory]],
     plt = plotting.plt
     specs: list[tuple[str, Callable[[Any, str], None]]] = [
         ("fig1a_distance.png", lambda ax, p: plotting.plot_distance(swaps[p], ax=ax)),
-        ("fig1b_zeta.png", lambda ax, p: plotting.plot_zeta(swaps[p]["adaptive"], ax=ax, steps=300)),
+        ("fig1b_zeta.png", lambda ax, p: plotting.plot_zeta(swaps[p]["adaptive"], ax=ax)),
         ("fig4_final_distance.png", lambda ax, p: plotting.plot_final_distance(fig4[p], ax=ax)),
     ]
     for name, draw in specs:
-        fig, axes = plt.subplots(1, len(PRESETS), figsize=(6 * len(PRESETS), 4), squeeze=False)
+        rows = 2 if name.startswith("fig4") else 1  # fig 4: a second row without clf-cbf, whose scale hides the rest
+        fig, axes = plt.subplots(rows, len(PRESETS), figsize=(6 * len(PRESETS), 4 * rows), squeeze=False)
         for ax, p in zip(axes[0], PRESETS):
             draw(ax, p)
             ax.set_title(f"{ax.get_title()} [{p} preset]".strip())
+        for ax, p in zip(axes[1] if rows == 2 else [], PRESETS):
+            plotting.plot_final_distance(fig4[p], ax=ax, methods=("deadlock-resolution", "adaptive"))
+            ax.set_title(f"adaptive vs always-on resolution [{p} preset]")
         fig.tight_layout()
         fig.savefig(out / name, dpi=110)
         plt.close(fig)
