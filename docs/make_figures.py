@@ -114,6 +114,9 @@ def _save(fig, name: str) -> None:
 
 
 if __name__ == "__main__":
+    import argparse
+
+    argparse.ArgumentParser(description=__doc__.splitlines()[0] + " Writes docs/figures/*.png.").parse_args()
     mechanism_1()
     mechanism_2()
     mechanism_3()

@@ -234,3 +234,17 @@ def test_python_api_garbage_is_refused():
     ctl = Controller("adaptive")
     with pytest.raises(InvalidParameterError, match="params must be a deadlock_cbf.Params"):
         ctl.params = {"gamma": 2.0}  # type: ignore[assignment]
+
+
+@pytest.mark.parametrize("text, words", [
+    ("agents:\n  - {start: [0, 0], goal: [1, 0]\n  - x: 1\n", "at line 3, column 3"),
+    ("a: b: c\n", "mapping values are not allowed in this context at line 1, column 5"),
+])
+def test_yaml_syntax_errors_are_one_line(tmp_path, capsys, text, words):
+    from deadlock_cbf.cli import main
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert main(["run", str(path), "--method", "adaptive", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and words in err and "not valid YAML" in err

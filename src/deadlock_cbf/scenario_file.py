@@ -174,5 +174,13 @@ def read_yaml(path: str | Path, what: str = "scenario") -> Any:
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {exc}") from None
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{p}: not valid YAML: {exc}") from None
+        raise ScenarioError(f"{p}: not valid YAML: {_one_line(exc)}") from None
     return data
+
+
+def _one_line(exc: yaml.YAMLError) -> str:
+    """A YAML error as one line: what is wrong and where (line, column), without the quoted source excerpt."""
+    problem = getattr(exc, "problem", None) or getattr(exc, "context", None) or str(exc).splitlines()[0]
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return f"{problem}{where}"
