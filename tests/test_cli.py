@@ -154,7 +154,7 @@ def test_claims_of_the_committed_full_run_are_recomputed_from_its_numbers():
 
 
 @pytest.mark.parametrize("scenario, method, steps, outcome", [
-    ("head-on", "clf-cbf", 10, "unfinished"),    # still on its way when the run ends
+    ("head-on", "clf-cbf", 10, "timed out"),     # still on its way when the run ends
     ("head-on", "clf-cbf", 400, "deadlocked"),   # the symmetric head-on stalls plain CLF-CBF
     ("head-on", "adaptive", 400, "reached"),
 ])
@@ -176,3 +176,14 @@ def test_compilation_is_announced_on_a_cold_cache(tmp_path, capsys, monkeypatch)
     monkeypatch.setattr(_numba_cache, "cache_is_warm", lambda: True)
     assert main(["run", "head-on", "--method", "adaptive", "--steps", "5", "--out", str(tmp_path / "w")]) == 0
     assert "compil" not in capsys.readouterr().err
+
+
+def test_separation_is_split_into_agent_and_obstacle_clearances():
+    from deadlock_cbf import Controller, builtin, compute_metrics, simulate
+
+    m = compute_metrics(simulate(builtin("obstacle-swap"), Controller("adaptive"), steps=120))
+    assert m["min_separation_obstacles"] is not None
+    assert m["min_separation"] == min(m["min_separation_agents"], m["min_separation_obstacles"])
+    free = compute_metrics(simulate(builtin("circle-swap", 4), Controller("adaptive"), steps=60))
+    assert free["min_separation_obstacles"] is None and free["min_separation"] == free["min_separation_agents"]
+    assert free["outcome"] in ("reached", "timed out") and free["outcome_reason"]

@@ -244,3 +244,24 @@ def test_plots_of_3d_runs_and_many_agents(tmp_path):
     assert ax.get_lines()[0].get_xdata()[-1] == pytest.approx(run.t[-1])
     assert run.plot(kind="zeta").get_xlabel() == "time t [s]"
     assert [p.name for p in save_run_plots(run3, tmp_path)] == ["trajectories.png", "distance.png", "zeta.png"]
+
+
+def test_animation_draws_every_frame_with_moving_artists(tmp_path):
+    """The animation blits: the world is drawn once, each frame moves the discs, paths and headings; a GIF
+    without an ffmpeg, every frame written."""
+    from PIL import Image
+
+    from deadlock_cbf.plotting import _frames, animate, plt
+
+    run = simulate(builtin("obstacle-swap"), Controller("adaptive"), steps=40)
+    fig, ax = plt.subplots()
+    frame = _frames(run, ax)
+    artists = frame(40)
+    discs = [a for a in artists if hasattr(a, "get_center")]
+    assert len(discs) == 4
+    np.testing.assert_allclose(discs[0].get_center(), run.x[40, 0])
+    assert artists[-1].get_text() == f"adaptive, t = {run.t[40]:.2f} s"
+    plt.close(fig)
+    out = animate(run, tmp_path / "a.gif", stride=5)
+    with Image.open(out) as im:
+        assert im.n_frames == 9

@@ -3,12 +3,14 @@
 * ``reached``: final distance to goal ≤ the scenario's goal tolerance; ``time_to_goal``: first time [s] at which the
   distance drops to the tolerance and stays there until the end (null if never).
 * ``min_separation``: minimum over time of centre distance − sum of (control) radii over all agent pairs and
-  agent–obstacle pairs (rounding errors above −1e-9 read 0); ``collisions``: number of pairs that ever overlap by
-  more than 1e-6.
+  agent–obstacle pairs (rounding errors above −1e-9 read 0), and split: ``min_separation_agents`` (agent pairs),
+  ``min_separation_obstacles`` (agents against obstacles and movers; null without any); ``collisions``: number of
+  pairs that ever overlap by more than 1e-6.
 * ``deadlocked``: not every agent arrived, and over the last window (max(20, steps/5) steps) the mean distance to
   goal fell by less than 1 % of its initial value — the agents stall (or circle) without progress.
-* ``outcome``: ``"reached"``, ``"deadlocked"``, or ``"unfinished"`` — not every agent arrived but they were still
-  making progress when the run ended (give it more steps).
+* ``outcome``: ``"failed"`` (a collision or a non-finite state), else ``"reached"``, ``"deadlocked"``, or
+  ``"timed out"`` — not every agent arrived but they were still making progress when the run ended (give it more
+  steps); ``outcome_reason`` says it in words.
 * ``path_ratio``: path length over straight-line start–goal distance per agent; ``zeta_switches``: number of times
   ζ_i crosses ½, summed over agents; ``time_zeta_high_s``: time with ζ_i > ½, averaged over agents.
 * ``smoothness``: per-agent speed and turn-rate extremes, command rates, ω sign changes per second and the
@@ -38,11 +40,19 @@ def distance_to_goal(traj: Trajectory) -> Array:
 
 def separations(traj: Trajectory) -> tuple[float, int]:
     """(minimum over time of centre distance − radius sum over agent pairs and agent–obstacle pairs (movers
-    included), number of such pairs that ever overlap by more than :data:`COLLISION_TOL`).
+    included), number of such pairs that ever overlap by more than :data:`COLLISION_TOL`)."""
+    agents, obstacles, hits = clearances(traj)
+    return min(agents, obstacles), hits
+
+
+def clearances(traj: Trajectory) -> tuple[float, float, int]:
+    """(smallest gap between two agents, smallest gap between an agent and an obstacle or mover — inf where there
+    is no such pair —, number of pairs that ever overlap by more than :data:`COLLISION_TOL`).
 
     Each step's candidates come from the grid search (:func:`deadlock_cbf.spatial.within_reach`): O(N·k) per
     step, never all pairs.  The reach starts at twice the largest radius (every pair with a gap up to that radius
-    is found) and widens only if no pair at all came that close during the run.
+    is found) and widens while a kind of pair (agent–agent, agent–obstacle) has none that came that close during
+    the run.
     """
     from .spatial import within_reach
 
@@ -55,7 +65,7 @@ def separations(traj: Trajectory) -> tuple[float, int]:
     extent = float(np.ptp(traj.x.reshape(-1, sc.dim), axis=0).max()) + 2.0 * float(r.max())
     reach = 2.0 * float(r.max())
     while True:
-        best, hits = np.inf, set()
+        best, hits = [np.inf, np.inf], set()
         for step, xk in enumerate(traj.x):
             xk = np.ascontiguousarray(xk)
             ok = ox if traj.movers_x is None else np.ascontiguousarray(np.concatenate([ox, traj.movers_x[step]]))
@@ -70,11 +80,12 @@ def separations(traj: Trajectory) -> tuple[float, int]:
                 if i_idx.size == 0:
                     continue
                 gap = np.linalg.norm(xk[i_idx] - centres[j_idx], axis=-1) - (r[i_idx] + radii[j_idx])
-                best = min(best, float(gap.min()))
+                best[tag] = min(best[tag], float(gap.min()))
                 for i, j in zip(i_idx[gap < -COLLISION_TOL], j_idx[gap < -COLLISION_TOL]):
                     hits.add((tag, min(i, j), max(i, j)) if tag == 0 else (tag, i, j))
-        if np.isfinite(best) or reach > extent:
-            return best, len(hits)
+        present = (sc.n_agents >= 2, orad.size > 0)  # categories that have pairs at all
+        if all(np.isfinite(b) or not has for b, has in zip(best, present)) or reach > extent:
+            return best[0], best[1], len(hits)
         reach *= 4.0
 
 
@@ -97,9 +108,10 @@ def compute_metrics(traj: Trajectory, **meta: Any) -> dict[str, Any]:
     dist = distance_to_goal(traj)
     tol = sc.tolerance
     reached = dist[-1] <= tol
-    min_sep, collisions = separations(traj)
-    if -1e-9 < min_sep < 0.0:  # a rounding error of touching discs, not an overlap
-        min_sep = 0.0
+    sep_agents, sep_obstacles, collisions = clearances(traj)
+    # a rounding error of touching discs (above −1e-9) reads 0, not an overlap
+    sep_agents, sep_obstacles = (0.0 if -1e-9 < v < 0.0 else v for v in (sep_agents, sep_obstacles))
+    min_sep = min(sep_agents, sep_obstacles)
     mean_dist = dist.mean(axis=1)
     window = min(traj.steps, max(20, traj.steps // 5))
     progress = mean_dist[-window - 1] - mean_dist[-1]
@@ -125,9 +137,12 @@ def compute_metrics(traj: Trajectory, **meta: Any) -> dict[str, Any]:
         "final_distance": dist[-1].tolist(),
         "mean_final_distance": float(dist[-1].mean()),
         "min_separation": min_sep,
+        "min_separation_agents": sep_agents if np.isfinite(sep_agents) else None,
+        "min_separation_obstacles": sep_obstacles if np.isfinite(sep_obstacles) else None,
         "collisions": collisions,
         "deadlocked": deadlocked,
-        "outcome": "reached" if reached.all() else ("deadlocked" if deadlocked else "unfinished"),
+        **_outcome(bool(reached.all()), deadlocked, collisions, bool(np.isfinite(traj.x).all()), int(reached.sum()),
+                   sc.n_agents),
         "fallbacks": int(traj.fallback.sum()),
         "path_ratio": (path / np.where(straight > 0, straight, np.nan)).tolist(),
         "zeta_switches": switches,
@@ -150,3 +165,14 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, np.generic):
         return _jsonable(value.item())
     return value
+
+
+def _outcome(reached: bool, deadlocked: bool, collisions: int, finite: bool, home: int, n: int) -> dict[str, str]:
+    if collisions or not finite:
+        why = f"{collisions} colliding pair(s)" if collisions else "a non-finite state"
+        return {"outcome": "failed", "outcome_reason": why}
+    if reached:
+        return {"outcome": "reached", "outcome_reason": f"all {n} agents within the goal tolerance at the end"}
+    if deadlocked:
+        return {"outcome": "deadlocked", "outcome_reason": f"{home}/{n} home and no progress over the last window"}
+    return {"outcome": "timed out", "outcome_reason": f"{home}/{n} home, still progressing: give it more steps"}

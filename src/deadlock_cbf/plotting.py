@@ -204,27 +204,96 @@ def plot_final_distance(table: Mapping[str, Mapping[int, tuple[float, float, flo
     return ax
 
 
-def animate(traj: Trajectory, path: str | Path, fps: int = 20, stride: int | None = None) -> Path:
-    """Write an animation of ``traj``: MP4 when ffmpeg is available and ``path`` ends in .mp4, else a GIF."""
+def _ffmpeg() -> bool:
+    """Whether an ffmpeg is at hand: on the PATH, or the one the ``imageio-ffmpeg`` package ships (extra ``video``),
+    which is then handed to matplotlib."""
+    if shutil.which("ffmpeg") is not None:
+        return True
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return False
+    matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
+    return True
+
+
+def animate(traj: Trajectory, path: str | Path, fps: int = 20, stride: int | None = None,
+            progress: bool = False) -> Path:
+    """Write an animation of ``traj``: MP4 when ``path`` ends in .mp4 and an ffmpeg is at hand (on the PATH or
+    from ``pip install imageio-ffmpeg``), else a GIF beside it.  The world is drawn once and only the moving
+    artists are updated each frame (blitting); ``progress``: a progress bar on stderr."""
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
 
     path = Path(path)
-    if path.suffix == ".mp4" and shutil.which("ffmpeg") is None:
+    if path.suffix == ".mp4" and not _ffmpeg():
         path = path.with_suffix(".gif")
     stride = stride or max(1, traj.steps // 150)
     frames = list(range(0, traj.steps + 1, stride))
     fig, ax = plt.subplots(figsize=(5, 5))
-
-    def draw(k: int) -> list[Any]:
-        ax.clear()
-        plot_trajectories(traj, ax=ax, upto=k)
-        return []
-
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
     writer = FFMpegWriter(fps=fps) if path.suffix == ".mp4" else PillowWriter(fps=fps)
-    anim.save(str(path), writer=writer)
+    if traj.scenario.dim == 3:  # 3-D axes do not blit: redraw each frame
+        plt.close(fig)
+        fig = plt.figure(figsize=(6, 6))
+        ax3 = fig.add_subplot(projection="3d")
+
+        def redraw(k: int) -> list[Any]:
+            ax3.clear()
+            plot_trajectories_3d(traj, ax=ax3, upto=k)
+            return []
+
+        anim = FuncAnimation(fig, redraw, frames=frames, blit=False)
+    else:
+        anim = FuncAnimation(fig, _frames(traj, ax), frames=frames, blit=True)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(frames), desc=f"animation {path.name}", unit="frame")
+    anim.save(str(path), writer=writer, progress_callback=(lambda i, n: bar.update(1)) if bar else None)
+    if bar is not None:
+        bar.close()
     plt.close(fig)
     return path
+
+
+def _frames(traj: Trajectory, ax: Axes) -> Any:
+    """Draw the still world of ``traj`` into ``ax`` and return the frame function that moves the rest."""
+    sc = traj.scenario
+    plot_trajectories(traj, ax=ax, upto=0)  # limits, labels, legend, goals, obstacles, starts
+    for art in [*ax.lines, *ax.patches, *ax.collections]:
+        art.remove()
+    colors = agent_colors(sc.n_agents)
+    for c, r in zip(sc.obstacles_x, sc.obstacles_r):
+        ax.add_patch(Circle((c[0], c[1]), r, color="0.35", alpha=0.8))
+    for i in range(sc.n_agents):
+        ax.plot(*sc.goals[i, :2], marker="*", ms=10, color=colors[i], ls="none", zorder=2)
+        ax.plot(*traj.x[0, i, :2], marker="o", ms=5, color=colors[i], mec="white", mew=0.8, zorder=4)
+    paths = [ax.plot([], [], color=colors[i], lw=1.5)[0] for i in range(sc.n_agents)]
+    discs = [Circle((0.0, 0.0), sc.control_radii[i], fill=False, color=colors[i], lw=1.2) for i in range(sc.n_agents)]
+    movers = [Circle((0.0, 0.0), m.radius, color="0.5", alpha=0.5) for m in sc.movers]
+    for patch in (*discs, *movers):
+        ax.add_patch(patch)
+    heading = None
+    if traj.pose is not None:
+        heading = ax.quiver(traj.pose[0, :, 0], traj.pose[0, :, 1], np.cos(traj.pose[0, :, 2]),
+                            np.sin(traj.pose[0, :, 2]), color=colors, angles="xy", scale_units="xy",
+                            scale=1.0 / float(sc.control_radii.min()), width=0.004)
+    title = ax.set_title("")
+
+    def frame(k: int) -> list[Any]:
+        for i in range(sc.n_agents):
+            paths[i].set_data(traj.x[: k + 1, i, 0], traj.x[: k + 1, i, 1])
+            discs[i].set_center((traj.x[k, i, 0], traj.x[k, i, 1]))
+        for j, m in enumerate(movers):
+            m.set_center((traj.movers_x[k, j, 0], traj.movers_x[k, j, 1]))  # type: ignore[index]  # movers ⇒ movers_x
+        if heading is not None:
+            p = traj.pose[k]  # type: ignore[index]
+            heading.set_offsets(p[:, :2])
+            heading.set_UVC(np.cos(p[:, 2]), np.sin(p[:, 2]))
+        title.set_text(f"{traj.method}, t = {traj.t[k]:.2f} s")
+        return [*paths, *discs, *movers, *([heading] if heading is not None else []), title]
+
+    return frame
 
 
 def save_run_plots(traj: Trajectory, out: Path) -> list[Path]:

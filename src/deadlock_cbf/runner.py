@@ -125,5 +125,5 @@ def write_run(traj: Trajectory, out: Path, meta: Mapping[str, Any], plot: bool =
         if plot:
             plotting.save_run_plots(traj, out)
         if animate:
-            plotting.animate(traj, out / "animation.mp4")
+            plotting.animate(traj, out / "animation.mp4", progress=True)
     return metrics
