@@ -11,7 +11,6 @@ the simulator (`simulate`) beside it.
 from __future__ import annotations
 
 import argparse
-import socket
 import tempfile
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import yaml
 
 from deadlock_cbf import compute_metrics, simulate
 from deadlock_cbf.runtime.fleet import fleet_from_mapping
-from deadlock_cbf.runtime.launch import launch
+from deadlock_cbf.runtime.launch import free_port, launch
 from deadlock_cbf.runtime.node import controller_of
 
 FAULTS = {"none": {}, "message loss 20 %": {"loss": 0.2}, "message delay 100 ms": {"delay_s": 0.1},
@@ -28,15 +27,10 @@ FAULTS = {"none": {}, "message loss 20 %": {"loss": 0.2}, "message delay 100 ms"
 EXAMPLE = Path(__file__).parents[1] / "examples" / "fleet.yaml"
 
 
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
 
 def run(fault: str, seed: int) -> dict:
     doc = yaml.safe_load(EXAMPLE.read_text())
-    doc["fleet"]["transport"]["hub"] = f"tcp/127.0.0.1:{_port()}"
+    doc["fleet"]["transport"]["hub"] = f"tcp/127.0.0.1:{free_port()}"
     doc["fleet"]["sim"].update(FAULTS[fault], seed=seed)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "fleet.yaml"

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import socket
 import tempfile
 from pathlib import Path
 
@@ -23,7 +22,7 @@ import yaml
 
 from deadlock_cbf import compute_metrics, simulate
 from deadlock_cbf.runtime.fleet import load_fleet
-from deadlock_cbf.runtime.launch import launch
+from deadlock_cbf.runtime.launch import free_port, launch
 from deadlock_cbf.runtime.node import controller_of
 
 
@@ -39,16 +38,11 @@ def fleet_doc(n: int, seconds: float, port: int) -> dict:
                       "transport": {"hub": f"tcp/127.0.0.1:{port}"}, "sim": {"rate_hz": 100}}}
 
 
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
 
 def run_size(n: int, seconds: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "fleet.yaml"
-        path.write_text(yaml.safe_dump(fleet_doc(n, seconds, _port())))
+        path.write_text(yaml.safe_dump(fleet_doc(n, seconds, free_port())))
         fleet = load_fleet(path)
         res = launch(fleet, path, Path(tmp) / "run")
     ref = simulate(fleet.scenario, controller_of(fleet), steps=int(seconds * fleet.rate_hz), stop_when_settled=True)

@@ -177,11 +177,9 @@ def test_local_fleet_with_a_robot_that_dies_and_noisy_poses():
 
 
 def _free_port() -> int:
-    import socket
+    from deadlock_cbf.runtime.launch import free_port
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+    return free_port()
 
 
 def _session(listen=None, connect=None):

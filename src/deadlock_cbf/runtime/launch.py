@@ -20,9 +20,18 @@ from pathlib import Path
 
 from .fleet import Fleet
 
-__all__ = ["launch"]
+__all__ = ["free_port", "launch"]
 
 GRACE_S = 5.0
+
+
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 now (for a loopback hub: ``tcp/127.0.0.1:<port>``)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 def _cmd(*args: str) -> list[str]:
