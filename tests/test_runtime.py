@@ -391,3 +391,17 @@ def test_rclpy_backend_against_a_stand_in_rclpy(monkeypatch):
     be.ready()
     be.close()
     assert log["ready"] and log["destroyed"] and log["zenoh_closed"]
+
+
+def test_agent_and_fleet_sim_never_overwrite(tmp_path, capsys):
+    from pathlib import Path
+
+    from deadlock_cbf.cli import main
+
+    example = str(Path(__file__).parents[1] / "examples" / "fleet.yaml")
+    (tmp_path / "agent-r0.json").write_text("mine")
+    assert main(["agent", "--fleet", example, "--id", "r0", "--out", str(tmp_path)]) == 2
+    assert "exists" in capsys.readouterr().err and (tmp_path / "agent-r0.json").read_text() == "mine"
+    (tmp_path / "bag").mkdir()
+    assert main(["fleet-sim", "--fleet", example, "--bag", str(tmp_path / "bag")]) == 2
+    assert "exists" in capsys.readouterr().err

@@ -135,6 +135,8 @@ def pressed_neighbours(obs: ObservationBatch, agents: IntArray, pressed: NDArray
     obstacle or a non-cooperative robot and its neighbours cannot, and its least-violation command pushes into
     them.  Its neighbours then take the whole pair's barrier: they make room at the speed it approaches.
     """
+    if not pressed.any():
+        return obs
     kn = agents.shape[1]
     slot = (agents >= 0) & pressed[np.maximum(agents, 0)]
     if not slot.any():

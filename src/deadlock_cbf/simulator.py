@@ -34,8 +34,8 @@ from .scenarios import Scenario
 from .sensing import gather, pressed_neighbours, sensed
 from .trajectory import Trajectory
 
-__all__ = ["SimState", "World", "initial_state", "initial_poses", "step", "advance", "simulate", "simulate_many",
-           "Trajectory"]
+__all__ = ["SimState", "World", "controlled_points", "initial_state", "initial_poses", "step", "advance", "simulate",
+           "simulate_many", "Trajectory"]
 
 Array = NDArray[np.float64]
 
@@ -75,6 +75,11 @@ def initial_state(scenario: Scenario, controller: Controller) -> SimState:
         u_last=np.zeros((n, d)), pose=pose, u_applied=np.zeros((n, d)),
         vw=None if pose is None else np.zeros((n, 2)),
     )
+
+
+def controlled_points(pose: Array, l_: float) -> Array:
+    """The controlled points (..., 2) of unicycle poses (..., 3) = (p_x, p_y, φ): l ahead of the body centre."""
+    return pose[..., :2] + l_ * np.stack([np.cos(pose[..., 2]), np.sin(pose[..., 2])], axis=-1)
 
 
 def initial_poses(scenario: Scenario) -> Array | None:
@@ -211,8 +216,7 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
         vw = unicycle_commands(state.pose, cmd.u, world.projection_distance,
                                dt if world.unicycle_mapping == "exact" else None)
         pose = _unicycle_step(state.pose, vw, dt)
-        l_ = world.projection_distance
-        x = pose[:, :2] + l_ * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+        x = controlled_points(pose, world.projection_distance)
     else:
         x = state.x + dt * cmd.u
     u_broadcast = controller.broadcast_velocity(state.u_last, cmd.u, dt)

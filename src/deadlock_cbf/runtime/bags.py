@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from ..agent import Broadcast
 from ..scenarios import Scenario
+from ..simulator import controlled_points
 from ..trajectory import Trajectory
 from .fleet import Fleet
 from .wire import (
@@ -154,7 +155,7 @@ def trajectory_from_bags(fleet: Fleet, folder: Path) -> tuple[Trajectory, list[s
         v = np.array([[p.x, p.y, p.yaw] for _, p in s])
         pose[:, i] = _held(t, v, grid, fill=None)  # the start pose until the first step
     l_ = sc.projection_distance * unit if sc.dynamics == "unicycle" else 0.0
-    x = (pose[:, :, :2] + l_ * np.stack([np.cos(pose[:, :, 2]), np.sin(pose[:, :, 2])], axis=-1)) / unit
+    x = controlled_points(pose, l_) / unit
     u = np.diff(x, axis=0) / dt
     risk, pressed = np.full((k - 1, n), np.nan), np.zeros((k - 1, n), dtype=bool)
     vw = np.zeros((k - 1, n, 2))

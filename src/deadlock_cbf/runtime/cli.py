@@ -73,6 +73,11 @@ def dispatch(args: argparse.Namespace) -> None:
         return _report(args)
     fleet = _fleet(args)
     out = None if getattr(args, "out", None) is None else Path(args.out)
+    if args.command in ("agent", "fleet-sim"):  # they add files to a folder: never over someone else's
+        written = f"agent-{args.id}.json" if args.command == "agent" else "fleet-sim.json"
+        for path in ([out / written] if out is not None else []) + ([Path(args.bag)] if args.bag else []):
+            if path.exists():
+                raise DeadlockCBFError(f"{str(path)!r} exists; give another --out or --bag (nothing is overwritten)")
     if args.command == "agent":
         from .zenoh_backend import run_agent
 

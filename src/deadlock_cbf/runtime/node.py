@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 from ..agent import Agent, Broadcast
 from ..controller import Controller
 from ..params import preset
+from ..simulator import _unicycle_step, controlled_points
 from .fleet import Fleet
 from .wire import Pose, Twist
 
@@ -209,8 +210,6 @@ class RobotNode:
         if tau <= 0.0:
             return pose
         if self.unicycle:
-            from ..simulator import _unicycle_step
-
             px, py, yaw = _unicycle_step(np.array([[pose.x, pose.y, pose.yaw]]),
                                          np.array([[self.agent.vw[0] * self.unit, self.agent.vw[1]]]), tau)[0]
             return Pose(t, float(px), float(py), float(yaw))
@@ -219,8 +218,8 @@ class RobotNode:
 
     def point(self, pose: Pose) -> Array:
         """The controlled point [fleet unit] of a pose [m]: the body centre, or l ahead of it (unicycles)."""
-        x = np.array([pose.x, pose.y]) / self.unit
-        return x + self.l * np.array([math.cos(pose.yaw), math.sin(pose.yaw)]) if self.unicycle else x
+        p = np.array([pose.x / self.unit, pose.y / self.unit, pose.yaw])
+        return controlled_points(p, self.l) if self.unicycle else p[:2]
 
     def cycle(self, t: float) -> Twist:
         """One cycle at time ``t`` [s] (the stamp of what it sends): read, decide, send.  Without an own pose

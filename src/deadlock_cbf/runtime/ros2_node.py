@@ -10,12 +10,11 @@ without blocking (``spin_once(timeout_sec=0)``) at the start of each cycle.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from ..agent import Broadcast
 from .fleet import Fleet
-from .wire import Pose, Twist
+from .wire import Pose, Twist, split_stamp, stamp_seconds, yaw_of
 
 __all__ = ["RclpyBackend"]
 
@@ -42,10 +41,8 @@ class RclpyBackend:
         self.latest: Pose | None = None
 
     def _on_pose(self, msg: Any) -> None:  # only stores: no ROS call, no blocking
-        q, p = msg.pose.orientation, msg.pose.position
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-        t = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
-        self.latest = Pose(t, float(p.x), float(p.y), yaw)
+        p = msg.pose.position
+        self.latest = Pose(stamp_seconds(msg.header), float(p.x), float(p.y), yaw_of(msg.pose.orientation))
 
     def pose(self) -> Pose | None:
         self.rclpy.spin_once(self.node, timeout_sec=0.0)
@@ -61,8 +58,7 @@ class RclpyBackend:
         msg = self._msg()
         twist = msg.twist if self.stamped else msg
         if self.stamped:
-            msg.header.stamp.sec = int(math.floor(t))
-            msg.header.stamp.nanosec = min(int(round((t - math.floor(t)) * 1e9)), 999_999_999)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = split_stamp(t)
             msg.header.frame_id = "base_link"
         twist.linear.x, twist.linear.y, twist.angular.z = cmd.linear_x, cmd.linear_y, cmd.angular_z
         self.pub.publish(msg)

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..agent import Broadcast
-from ..simulator import _unicycle_step, initial_poses
+from ..simulator import _unicycle_step, controlled_points, initial_poses
 from .fleet import Fleet
 from .wire import Pose, Twist
 
@@ -113,10 +113,7 @@ class SimulatedRobots:
 
     def points(self) -> Array:
         """The controlled points [m] (N, 2): body centres, or l ahead of them (unicycles)."""
-        p = self.pose[:, :2]
-        if not self.unicycle:
-            return p.copy()
-        return p + self.l * np.stack([np.cos(self.pose[:, 2]), np.sin(self.pose[:, 2])], axis=1)
+        return controlled_points(self.pose, self.l) if self.unicycle else self.pose[:, :2].copy()
 
     def publish(self) -> list[tuple[str, Pose]]:
         """The poses published now — noisy, delayed, some lost, none for dead robots."""

@@ -34,7 +34,7 @@ from ..agent import Broadcast
 
 __all__ = ["BROADCAST_MSG", "BROADCAST_TYPE", "PREFIX", "Pose", "Twist", "attachment", "decode_broadcast",
            "decode_pose", "decode_twist", "encode_broadcast", "encode_pose", "encode_twist", "key", "liveliness_key",
-           "parse_attachment", "type_hash", "typestore"]
+           "parse_attachment", "split_stamp", "stamp_seconds", "type_hash", "typestore", "yaw_of"]
 
 BROADCAST_TYPE = "deadlock_cbf_msgs/msg/Broadcast"
 #: the broadcast message's definition (ROS 2 .msg syntax)
@@ -115,16 +115,27 @@ def parse_attachment(raw: bytes) -> tuple[int, int, bytes]:
     return seq, t_ns, gid
 
 
+def split_stamp(t: float) -> tuple[int, int]:
+    """A time [s] as ROS 2's (sec, nanosec)."""
+    sec = math.floor(t)
+    return sec, min(int(round((t - sec) * 1e9)), 999_999_999)
+
+
+def stamp_seconds(header: Any) -> float:
+    """The time [s] of a ROS 2 header's stamp."""
+    return float(header.stamp.sec) + 1e-9 * float(header.stamp.nanosec)
+
+
+def yaw_of(q: Any) -> float:
+    """The rotation about z [rad] of a unit quaternion (x, y, z, w)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
 def _header(t: float, frame: str) -> Any:
     ts = typestore()
-    sec = math.floor(t)
-    return ts.types["std_msgs/msg/Header"](
-        stamp=ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999)),
-        frame_id=frame)
-
-
-def _stamp(header: Any) -> float:
-    return float(header.stamp.sec) + 1e-9 * float(header.stamp.nanosec)
+    sec, nanosec = split_stamp(t)
+    return ts.types["std_msgs/msg/Header"](stamp=ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
+                                           frame_id=frame)
 
 
 def encode_pose(pose: Pose, frame: str = "map") -> bytes:
@@ -139,9 +150,8 @@ def encode_pose(pose: Pose, frame: str = "map") -> bytes:
 
 def decode_pose(raw: bytes) -> Pose:
     msg = typestore().deserialize_cdr(raw, "geometry_msgs/msg/PoseStamped")
-    q = msg.pose.orientation
-    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-    return Pose(_stamp(msg.header), float(msg.pose.position.x), float(msg.pose.position.y), yaw)
+    p = msg.pose.position
+    return Pose(stamp_seconds(msg.header), float(p.x), float(p.y), yaw_of(msg.pose.orientation))
 
 
 def encode_twist(cmd: Twist, stamped: bool = False, t: float = 0.0, frame: str = "base_link") -> bytes:
@@ -181,5 +191,5 @@ def decode_broadcast(raw: bytes, dim: int = 2) -> tuple[float, Broadcast]:
     msg = typestore().deserialize_cdr(raw, BROADCAST_TYPE)
     p, v = msg.position, msg.velocity
     x, u = np.array([p.x, p.y, p.z])[:dim], np.array([v.x, v.y, v.z])[:dim]
-    return _stamp(msg.header), Broadcast(x=x, u=u, risk=float(msg.risk), radius=float(msg.radius),
+    return stamp_seconds(msg.header), Broadcast(x=x, u=u, risk=float(msg.risk), radius=float(msg.radius),
                                          pressed=bool(msg.pressed))
