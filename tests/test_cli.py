@@ -187,3 +187,80 @@ def test_separation_is_split_into_agent_and_obstacle_clearances():
     free = compute_metrics(simulate(builtin("circle-swap", 4), Controller("adaptive"), steps=60))
     assert free["min_separation_obstacles"] is None and free["min_separation"] == free["min_separation_agents"]
     assert free["outcome"] in ("reached", "timed out") and free["outcome_reason"]
+
+
+def test_a_fresh_reproduction_matches_the_committed_reference_set(tmp_path):
+    """The committed reference results (docs/results/reproduce) are what the code produces: Fig. 1, the robot run
+    and Fig. 4 at N = 4 (all ten seeded trials, 500 steps), rerun here, agree with the committed numbers —
+    exactly in what is counted (successes, collisions, fallbacks, ζ switches), within 1e-6 (relative) in distances and
+    times: floating-point round-off across machines, far below any difference that matters."""
+    from pathlib import Path
+
+    from deadlock_cbf.reproduce import reproduce
+
+    ref = json.loads((Path(__file__).parents[1] / "docs" / "results" / "reproduce" / "summary.json").read_text())
+    new = reproduce(tmp_path, ns=(4,), trials=10, steps=500, jobs=2)
+    assert new["settings"]["steps"] == ref["settings"]["steps"] == 500
+
+    def same(a, b, where):
+        if isinstance(a, dict):
+            assert set(a) == set(b), where
+            for k in a:
+                same(a[k], b[k], f"{where}.{k}")
+        elif isinstance(a, float) and isinstance(b, float):
+            assert a == pytest.approx(b, rel=1e-6, abs=1e-9), where
+        else:
+            assert a == b, where
+
+    for p, res in new["presets"].items():
+        old = ref["presets"][p]
+        same(res["params"], old["params"], f"{p}.params")
+        same(res["fig1"], old["fig1"], f"{p}.fig1")
+        same(res["robot"], old["robot"], f"{p}.robot")
+        for m, rows in res["fig4"].items():
+            same(rows["4"], old["fig4"][m]["4"], f"{p}.fig4.{m}.N=4")
+
+
+def test_fig4_shows_final_distance_adaptive_vs_always_on_and_time_to_goal(tmp_path):
+    """Fig. 4's three rows: every method's final distance, adaptive against always-on resolution alone (so the
+    paper's claim is visible), the slowest agent's time to goal — labelled axes, one line per method drawn."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from deadlock_cbf import plotting
+    from deadlock_cbf.reproduce import _figures
+
+    captured = {}
+    real_savefig = plotting.plt.Figure.savefig
+
+    def keep(fig, path, *a, **k):
+        captured[Path(path).name] = fig
+        return real_savefig(fig, path, *a, **k)
+
+    from pathlib import Path
+
+    nan = (float("nan"),) * 3
+    rows = {m: {4: (1.0, 0.5, 2.0), 5: (1.5, 1.0, 2.5)} for m in ("clf-cbf", "deadlock-resolution", "adaptive")}
+    times = {"clf-cbf": {4: nan, 5: nan}, "deadlock-resolution": {4: (9.0, 8.0, 10.0), 5: (11.0, 10.0, 12.0)},
+             "adaptive": {4: (7.0, 6.0, 8.0), 5: (8.0, 7.5, 9.0)}}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plotting.plt.Figure, "savefig", keep)
+        mp.setattr("deadlock_cbf.reproduce.PRESETS", ("paper",))
+        _fig4_only(_figures, plotting, tmp_path, {"paper": rows}, {"paper": times})
+    axes = captured["fig4_final_distance.png"].axes
+    assert len(axes) == 3
+    assert [a.get_ylabel() for a in axes] == ["mean distance to goal at the last step [length]"] * 2 + [
+        "slowest agent's time to goal [s]"]
+    assert all(a.get_xlabel() == "number of agents N" for a in axes)
+    assert [len(a.get_legend().get_texts()) for a in axes] == [3, 2, 3]
+    assert "no trial reached every goal" in axes[2].get_legend().get_texts()[0].get_text()
+    assert max(axes[2].get_ylim()) >= 12.0 and min(axes[2].get_ylim()) <= 6.0
+
+
+def _fig4_only(figures, plotting, out, fig4, fig4_times):
+    """Run reproduce's figure writer with stand-in trajectories for the swap and robot panels."""
+    from deadlock_cbf import Controller, builtin, simulate
+
+    traj = simulate(builtin("head-on"), Controller("adaptive"), steps=30)
+    runs = {"paper": {m: traj for m in ("clf-cbf", "deadlock-resolution", "adaptive")}}
+    figures(plotting, out, runs, runs, fig4, fig4_times)

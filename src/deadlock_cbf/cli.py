@@ -1,5 +1,5 @@
-"""The ``deadlock-cbf`` command line: ``list``, ``params``, ``run``, ``reproduce``, ``bench``, and the runtime's
-``agent``, ``fleet-sim``, ``fleet`` (:mod:`deadlock_cbf.runtime`).
+"""The ``deadlock-cbf`` command line: ``list``, ``params``, ``run``, ``reproduce``, ``bench``, ``sweep``
+(:mod:`deadlock_cbf.sweep`), and the runtime's ``agent``, ``fleet-sim``, ``fleet`` (:mod:`deadlock_cbf.runtime`).
 
 Errors are one line on stderr and exit status 2; no traceback, no half-written output folder.
 """
@@ -66,7 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
     bp.add_argument("--json", default=None, help="also write the raw numbers to this file")
     from .runtime.cli import add_parsers
+    from .sweep.cli import add_parser
 
+    add_parser(sub)
     add_parsers(sub)
     return ap
 
@@ -208,6 +210,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             _reproduce(args)
         elif args.command == "bench":
             _bench(args)
+        elif args.command == "sweep":
+            from .sweep.cli import dispatch as sweep
+
+            sweep(args)
         else:
             from .runtime.cli import dispatch
 

@@ -22,7 +22,7 @@ from .metrics import distance_to_goal  # noqa: E402
 from .simulator import Trajectory  # noqa: E402
 
 __all__ = ["agent_colors", "plot_trajectories", "plot_trajectories_3d", "plot_distance", "plot_zeta",
-           "plot_snapshots", "plot_final_distance", "animate", "save_run_plots"]
+           "plot_snapshots", "plot_final_distance", "plot_time_to_goal", "animate", "save_run_plots"]
 
 METHOD_COLORS = {"adaptive": "tab:blue", "deadlock-resolution": "tab:orange", "clf-cbf": "tab:green"}
 
@@ -187,19 +187,41 @@ def plot_final_distance(table: Mapping[str, Mapping[int, tuple[float, float, flo
                         methods: Sequence[str] | None = None) -> Axes:
     """Mean distance at the last step per N, bars from the smallest to the largest trial (Fig. 4);
     ``table[method][N] = (mean, lo, hi)``; ``methods``: which to draw (default all)."""
+    return _plot_by_n(table, ax, methods, "mean distance to goal at the last step [length]",
+                      "mean; bars: min–max over trials")
+
+
+def plot_time_to_goal(table: Mapping[str, Mapping[int, tuple[float, float, float]]], ax: Axes | None = None,
+                      methods: Sequence[str] | None = None) -> Axes:
+    """The slowest agent's time to goal per N, over the trials in which every agent reached its goal:
+    ``table[method][N] = (mean, lo, hi)`` in [s], NaN where no trial did (that point is not drawn)."""
+    return _plot_by_n(table, ax, methods, "slowest agent's time to goal [s]",
+                      "mean; bars: min–max over trials that reached every goal")
+
+
+def _plot_by_n(table: Mapping[str, Mapping[int, tuple[float, float, float]]], ax: Axes | None,
+               methods: Sequence[str] | None, ylabel: str, what: str) -> Axes:
     ax = _ax(ax, figsize=(6, 4))
     table = {m: r for m, r in table.items() if methods is None or m in methods}
     offsets = np.linspace(-0.2, 0.2, max(len(table), 1))
+    every_n = sorted({n for rows in table.values() for n in rows})
+    if every_n:
+        ax.set_xlim(every_n[0] - 0.5, every_n[-1] + 0.5)
+    if not any(np.isfinite(v[0]) for rows in table.values() for v in rows.values()):
+        ax.text(0.5, 0.5, "nothing to draw: no trial reached every goal", transform=ax.transAxes, ha="center",
+                va="center", color="0.4")
+        ax.set_yticks([])
     for off, (method, rows) in zip(offsets, table.items()):
         ns = np.array(sorted(rows))
-        mean = np.array([rows[n][0] for n in ns])
-        lo = np.array([rows[n][1] for n in ns])
-        hi = np.array([rows[n][2] for n in ns])
+        mean, lo, hi = (np.array([rows[n][k] for n in ns], dtype=float) for k in range(3))
+        if not np.isfinite(mean).any():
+            ax.plot([], [], "o-", color=METHOD_COLORS.get(method), label=f"{method}: no trial reached every goal")
+            continue
         ax.errorbar(ns + off, mean, yerr=[mean - lo, hi - mean], fmt="o-", capsize=3,
-                    label=f"{method} (mean; bars: min–max over trials)", color=METHOD_COLORS.get(method))
+                    label=f"{method} ({what})", color=METHOD_COLORS.get(method))
     ax.set_xlabel("number of agents N")
-    ax.set_ylabel("mean distance to goal at the last step [length]")
-    ax.legend()
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize="small", loc="upper left")
     ax.grid(alpha=0.3)
     return ax
 

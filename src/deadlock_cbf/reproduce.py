@@ -3,7 +3,8 @@
 * Fig. 1a — mean distance to goal over time, the three methods, ``paper-swap``;  Fig. 1b — mean ζ, first 300 steps.
 * Fig. 2 — trajectories of ``clf-cbf`` and ``deadlock-resolution``;  Fig. 3 — six snapshots of ``adaptive``.
 * Fig. 4 — mean distance to goal at step 500 for N = 4…12 (``circle-swap``), ten seeded trials (seeds 1…10),
-  min/max error bars, the three methods.
+  min/max error bars, the three methods; a second row of adaptive against always-on resolution, a third of the
+  slowest agent's time to goal.
 * the real-robot run in simulation — ``obstacle-swap`` (4 unicycles, one static obstacle), the three methods.
 
 ``summary.json`` / ``summary.md`` hold the numbers behind every figure and, per preset, whether each of the paper's
@@ -13,6 +14,7 @@ four claims reproduced.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -59,7 +61,9 @@ def _run_job(job: Job) -> tuple[Job, Any]:
     rows = []
     for traj in simulate_many(scenarios, Controller(job.method, preset(job.preset)), steps=job.steps):
         m = compute_metrics(traj)
+        times = m["time_to_goal"]
         rows.append({"final": m["mean_final_distance"], "all_reached": m["all_reached"],
+                     "slowest_time": max(times) if m["all_reached"] else None,
                      "collisions": m["collisions"], "min_separation": m["min_separation"],
                      "fallbacks": m["fallbacks"]})
     return job, rows
@@ -148,7 +152,9 @@ def reproduce(
     workers = jobs if jobs is not None else min(2, os.cpu_count() or 1)
     results: list[tuple[Job, Any]] = []
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        # spawned, not forked: a fork after numba's OpenMP threads started (any earlier parallel run in this
+        # process) is terminated by OpenMP
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             for res in pool.map(_run_job, work, chunksize=1):
                 results.append(res)
                 if progress:
@@ -186,7 +192,10 @@ def reproduce(
                                  "robot": robot, "claims": _claims(fig1, fig4) if full else None}
     fig4_rows = {p: {m: {int(n): (v["mean"], v["min"], v["max"]) for n, v in summary["presets"][p]["fig4"][m].items()}
                      for m in METHODS} for p in PRESETS}
-    _figures(plotting, out, swaps, robots, fig4_rows)
+    nan = (float("nan"),) * 3
+    fig4_times = {p: {m: {int(n): (tuple(v["slowest_time_to_goal"].values()) if v["slowest_time_to_goal"] else nan)
+                          for n, v in summary["presets"][p]["fig4"][m].items()} for m in METHODS} for p in PRESETS}
+    _figures(plotting, out, swaps, robots, fig4_rows, fig4_times)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "summary.md").write_text(summary_markdown(summary))
     return summary
@@ -194,7 +203,10 @@ def reproduce(
 
 def _agg(rows: list[dict[str, Any]]) -> dict[str, Any]:
     vals = np.array([r["final"] for r in rows])
+    times = [r["slowest_time"] for r in rows if r["slowest_time"] is not None]
     return {"mean": float(vals.mean()), "min": float(vals.min()), "max": float(vals.max()),
+            "slowest_time_to_goal": ({"mean": float(np.mean(times)), "min": float(min(times)),
+                                      "max": float(max(times))} if times else None),
             "success": int(sum(r["all_reached"] for r in rows)), "trials": len(rows),
             "collisions": int(sum(r["collisions"] for r in rows)),
             "min_separation": float(min(r["min_separation"] for r in rows)),
@@ -202,7 +214,7 @@ def _agg(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _figures(plotting: Any, out: Path, swaps: dict[str, dict[str, Trajectory]],
-             robots: dict[str, dict[str, Trajectory]], fig4: dict[str, Any]) -> None:
+             robots: dict[str, dict[str, Trajectory]], fig4: dict[str, Any], fig4_times: dict[str, Any]) -> None:
     plt = plotting.plt
     specs: list[tuple[str, Callable[[Any, str], None]]] = [
         ("fig1a_distance.png", lambda ax, p: plotting.plot_distance(swaps[p], ax=ax)),
@@ -210,14 +222,18 @@ def _figures(plotting: Any, out: Path, swaps: dict[str, dict[str, Trajectory]],
         ("fig4_final_distance.png", lambda ax, p: plotting.plot_final_distance(fig4[p], ax=ax)),
     ]
     for name, draw in specs:
-        rows = 2 if name.startswith("fig4") else 1  # fig 4: a second row without clf-cbf, whose scale hides the rest
+        # fig 4: a second row without clf-cbf, whose scale hides the rest, and a third of the time to goal
+        rows = 3 if name.startswith("fig4") else 1
         fig, axes = plt.subplots(rows, len(PRESETS), figsize=(6 * len(PRESETS), 4 * rows), squeeze=False)
         for ax, p in zip(axes[0], PRESETS):
             draw(ax, p)
             ax.set_title(f"{ax.get_title()} [{p} preset]".strip())
-        for ax, p in zip(axes[1] if rows == 2 else [], PRESETS):
+        for ax, p in zip(axes[1] if rows == 3 else [], PRESETS):
             plotting.plot_final_distance(fig4[p], ax=ax, methods=("deadlock-resolution", "adaptive"))
             ax.set_title(f"adaptive vs always-on resolution [{p} preset]")
+        for ax, p in zip(axes[2] if rows == 3 else [], PRESETS):
+            plotting.plot_time_to_goal(fig4_times[p], ax=ax)
+            ax.set_title(f"time to goal [{p} preset]")
         fig.tight_layout()
         fig.savefig(out / name, dpi=110)
         plt.close(fig)
@@ -269,6 +285,14 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         for m, rows in res["fig4"].items():
             cells = [f"{v['mean']:.2f} [{v['min']:.2f}, {v['max']:.2f}]; {v['success']}/{v['trials']}"
                      for v in rows.values()]
+            lines.append(f"| {m} | " + " | ".join(cells) + " |")
+        lines += ["", "### Fig. 4, time to goal — the slowest agent's [s], over the trials that reached every goal "
+                  "(mean [min, max]; that many trials)", ""]
+        lines.append("| method | " + " | ".join(f"N={n}" for n in ns) + " |")
+        lines.append("|---" * (len(ns) + 1) + "|")
+        for m, rows in res["fig4"].items():
+            cells = [(f"{t['mean']:.2f} [{t['min']:.2f}, {t['max']:.2f}]; {v['success']}" if (t := v["slowest_time_to_goal"])
+                      else "never") for v in rows.values()]
             lines.append(f"| {m} | " + " | ".join(cells) + " |")
         collisions = sum(v["collisions"] for rows in res["fig4"].values() for v in rows.values())
         lines += ["", f"Collisions over all Fig. 4 runs: {collisions}.", "",

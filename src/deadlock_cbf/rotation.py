@@ -12,7 +12,6 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import expm
 
 __all__ = [
     "n_rot",
@@ -103,4 +102,6 @@ def integrate_rotation(Q: Array, omega: Array, dt: float) -> Array:
         b = np.where(small, 0.5 - angle**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
         step = np.eye(3) + a[:, None, None] * k + b[:, None, None] * (k @ k)
         return Q @ step
+    from scipy.linalg import expm  # late: only d > 3 needs it, and scipy.linalg costs 0.1 s to import
+
     return Q @ np.stack([expm(m) for m in hat(dt * omega, d)])

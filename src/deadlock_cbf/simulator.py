@@ -294,6 +294,7 @@ def simulate_many(
     controller: Controller,
     steps: int | None = None,
     progress: Callable[[int], None] | None = None,
+    stop_when_settled: bool = False,
 ) -> list[Trajectory]:
     """Run independent scenarios together, as one batch of agents, with one ``controller``.
 
@@ -301,7 +302,8 @@ def simulate_many(
     exactly (tests check bit-for-bit equality); what the batch shares is the per-step overhead, which dominates
     small scenarios — e.g. the seeded trials of a sweep.  The scenarios must share dt, dimension and dynamics,
     and, without ``steps``, their number of steps.  Each trajectory's ``wall_time_s`` is its share (by agents)
-    of the batch's wall time.
+    of the batch's wall time.  With ``stop_when_settled`` the batch ends once every one of its scenarios has
+    settled (as in :func:`simulate`), so a trajectory may run on past its own settling.
     """
     if not scenarios:
         raise ScenarioError("simulate_many needs at least one scenario")
@@ -311,7 +313,12 @@ def simulate_many(
             raise ScenarioError(f"scenarios simulated together need one number of steps (got {sorted(counts)}); "
                                 f"pass steps=")
         steps = scenarios[0].steps
-    return _record(list(scenarios), controller, steps, progress, None)
+    settled = None
+    if stop_when_settled:
+        ends = np.cumsum([0, *(sc.n_agents for sc in scenarios)])
+        settled = lambda xs, k: all(_settled(sc, xs[:, a:b], k)  # noqa: E731
+                                    for sc, a, b in zip(scenarios, ends[:-1], ends[1:]))
+    return _record(list(scenarios), controller, steps, progress, settled)
 
 
 def _record(scenarios: list[Scenario], controller: Controller, k: int, progress: Callable[[int], None] | None,

@@ -1,0 +1,50 @@
+"""``deadlock-cbf sweep SWEEP.yaml --out DIR [--executor process|dask|ray] [--jobs N] [--address ADDR]``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_parser", "dispatch"]
+
+
+def add_parser(sub: Any) -> None:
+    sp = sub.add_parser("sweep", help="run a sweep file (scenarios × methods × presets × grids × seeds), resumable")
+    sp.add_argument("sweep", help="sweep file (YAML; see deadlock_cbf.sweep.spec or examples/sweep.yaml)")
+    sp.add_argument("--out", required=True, help="sweep folder (created; a rerun into it resumes)")
+    sp.add_argument("--executor", choices=("process", "dask", "ray"), default="process",
+                    help="where tasks run: process pool (default), Dask (extra dask), Ray (extra ray)")
+    sp.add_argument("--jobs", type=int, default=None, help="workers (default: the machine's cores, at most 2 per "
+                                                           "core); 1 with --executor process runs in this process")
+    sp.add_argument("--address", default=None, help="an existing Dask scheduler (tcp://host:8786) or Ray cluster "
+                                                    "(host:6379) instead of a local one")
+    sp.add_argument("--no-plots", action="store_true", help="tables only")
+
+
+def dispatch(args: argparse.Namespace) -> None:
+    from .engine import run_sweep
+    from .executors import make_executor
+    from .spec import SweepError, load_sweep
+    from .summary import write_summary
+
+    sweep = load_sweep(args.sweep)
+    if args.address is not None and args.executor == "process":
+        raise SweepError("--address is for --executor dask or ray (the process pool runs on this machine)")
+    jobs = args.jobs if args.jobs is not None else max(1, os.cpu_count() or 1)
+    out = Path(args.out)
+    if args.executor == "process" and jobs == 1:
+        rows = run_sweep(sweep, out)
+    else:
+        with make_executor(args.executor, jobs, args.address) as pool:
+            rows = run_sweep(sweep, out, pool, jobs)
+    table, why = write_summary(out, rows, {t.label: t.family for t in sweep.tasks}, plots=not args.no_plots)
+    ok = sum(r["successes"] for r in table)
+    print(f"sweep {sweep.name!r}: {len(rows)} tasks, {len(table)} cases, {ok} of {len(rows)} runs brought every "
+          f"agent home, {sum(r['collisions'] for r in table)} collisions")
+    if why:
+        print(f"deadlock-cbf: note: no summary.parquet: {why}", file=sys.stderr)
+    print(f"wrote {out} (results.csv, summary.csv, summary.md{'' if why else ', summary.parquet'}"
+          f"{'' if args.no_plots else ', plots/'})")

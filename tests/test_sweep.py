@@ -1,0 +1,191 @@
+"""Sweeps: expansion and seeding, results equal to a direct run, resumable after a kill, the same on every
+executor, clear errors, and a folder the tool did not write never touched."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from deadlock_cbf import Controller, builtin, compute_metrics, preset, simulate
+from deadlock_cbf.sweep import SweepError, load_sweep, make_executor, parse_sweep, run_sweep, write_summary
+
+SMALL = {"name": "small", "seed": 11, "runs": [{
+    "scenarios": [{"builtin": "circle-swap", "agents": [3, 4]}, {"builtin": "dense-crowd", "agents": 6,
+                                                                  "density": 0.08}],
+    "methods": ["adaptive", "clf-cbf"], "grid": {"gamma": [0.8, 1.3]}, "trials": 2, "steps": 120}]}
+
+
+def _stable(rows):
+    """Rows without what depends on the machine's speed."""
+    return [{k: v for k, v in r.items() if k not in ("wall_s", "us_per_agent_step")} for r in rows]
+
+
+def test_expansion_and_seeds_keyed_on_the_task_not_its_place():
+    sweep = parse_sweep(SMALL)
+    assert len(sweep.tasks) == 3 * 2 * 2 * 2  # scenarios × methods × gamma values × trials
+    by = {}
+    for t in sweep.tasks:
+        by.setdefault((t.label, t.trial), set()).add(t.seed)
+    assert all(len(s) == 1 for s in by.values())  # every method and parameter meets the same instance
+    assert len({next(iter(s)) for s in by.values()}) == len(by)  # distinct instances
+    reordered = dict(SMALL, runs=[dict(SMALL["runs"][0], methods=["clf-cbf", "adaptive"],
+                                       scenarios=SMALL["runs"][0]["scenarios"][::-1])])
+    again = parse_sweep(reordered)
+    assert {(t.id, t.seed) for t in again.tasks} == {(t.id, t.seed) for t in sweep.tasks}
+    other_root = parse_sweep(dict(SMALL, seed=12))
+    assert {t.seed for t in other_root.tasks}.isdisjoint({t.seed for t in sweep.tasks})
+
+
+def test_explicit_seeds_symmetric_instance_and_orca_only_where_it_applies():
+    sweep = parse_sweep({"runs": [{"scenarios": ["head-on", "sphere-swap"], "methods": ["adaptive", "orca"],
+                                   "seeds": [3, 5], "symmetric": True}]})
+    seeds = sorted((t.label, t.method, -1 if t.seed is None else t.seed) for t in sweep.tasks)
+    assert [s for s in seeds if s[0] == "head-on"] == [("head-on", m, s) for m in ("adaptive", "orca")
+                                                        for s in (-1, 3, 5)]
+    assert {t.method for t in sweep.tasks if t.label == "sphere-swap"} == {"adaptive"}  # ORCA is 2-D only
+    assert {t.preset for t in sweep.tasks if t.method == "orca"} == {None}
+
+
+def test_a_task_gives_what_a_direct_run_gives():
+    sweep = parse_sweep(SMALL)
+    task = next(t for t in sweep.tasks if t.label == "circle-swap N=4" and t.method == "adaptive"
+                and t.params["gamma"] == 1.3 and t.trial == 2)
+    from deadlock_cbf.sweep.tasks import run_tasks
+
+    (row,) = run_tasks([task], None)
+    traj = simulate(builtin("circle-swap", 4, task.seed), Controller("adaptive", preset("roundabout").replace(
+        gamma=1.3)), steps=120, stop_when_settled=True)
+    m = compute_metrics(traj)
+    assert row["final_distance_mean"] == m["mean_final_distance"] and row["collisions"] == m["collisions"]
+    assert row["reached"] == m["all_reached"] and row["steps"] == m["steps"]
+
+
+def test_batched_trials_equal_the_same_trials_alone(tmp_path):
+    spec = {"runs": [{"scenarios": [{"builtin": "circle-swap", "agents": 4}], "methods": ["adaptive"],
+                      "trials": 3, "steps": 400, "stop_when_settled": False}]}
+    alone = run_sweep(parse_sweep(spec), tmp_path / "a", progress=False)
+    spec["runs"][0]["batch"] = 3
+    together = run_sweep(parse_sweep(spec), tmp_path / "b", progress=False)
+    assert _stable(alone) == _stable(together)
+    assert all(r["reached"] for r in alone)
+
+
+def test_identical_across_executors_and_summarised(tmp_path):
+    pytest.importorskip("distributed")
+    pytest.importorskip("ray")
+    sweep = parse_sweep(SMALL)
+    inline = run_sweep(sweep, tmp_path / "inline", progress=False)
+    for kind in ("process", "dask", "ray"):
+        with make_executor(kind, 2) as pool:
+            rows = run_sweep(sweep, tmp_path / kind, pool, progress=False)
+        assert _stable(rows) == _stable(inline), kind
+    table, why = write_summary(tmp_path / "inline", inline, {t.label: t.family for t in sweep.tasks})
+    assert why is None
+    import pyarrow.parquet as pq
+
+    pq_table = pq.read_table(tmp_path / "inline" / "summary.parquet").to_pylist()
+    assert len(pq_table) == len(table) == 3 * 2 * 2 and pq_table[0]["trials"] == 2
+    csv_lines = (tmp_path / "inline" / "summary.csv").read_text().splitlines()
+    assert len(csv_lines) == 1 + len(table) and csv_lines[0].startswith("family,label,agents,variant,method")
+    plots = sorted(p.name for p in (tmp_path / "inline" / "plots").iterdir())
+    assert plots == ["circle_swap.png"]  # the only family with more than one N
+
+
+def test_killed_and_resumed_sweep_finishes_with_the_same_results(tmp_path):
+    spec = {"name": "resume", "seed": 5, "runs": [{"scenarios": [{"builtin": "circle-swap", "agents": [3, 4, 5]}],
+                                                   "methods": ["adaptive", "deadlock-resolution"], "trials": 3,
+                                                   "steps": 300}]}
+    path = tmp_path / "resume.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "deadlock_cbf.cli", "sweep", str(path), "--out", str(out), "--jobs", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and len(list((out / "tasks").glob("*.json"))) < 4:
+            time.sleep(0.2)
+            assert proc.poll() is None, "the sweep ended before it could be interrupted"
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) != 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    first = {p.name: p.stat().st_mtime_ns for p in (out / "tasks").glob("*.json")}
+    assert 4 <= len(first) < 18
+    assert not list((out / "tasks").glob("*.part"))  # nothing half-written
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    after = {p.name: p.stat().st_mtime_ns for p in (out / "tasks").glob("*.json")}
+    assert len(after) == 18 and all(after[k] == v for k, v in first.items())  # finished ones not rerun
+    assert f"{18 - len(first)} of 18 tasks to run ({len(first)} done before)" in done.stderr
+    resumed = _stable(json.loads(p.read_text()) for p in sorted((out / "tasks").glob("*.json")))
+    fresh = tmp_path / "fresh"
+    run_sweep(load_sweep(path), fresh, progress=False)
+    assert resumed == _stable(json.loads(p.read_text()) for p in sorted((fresh / "tasks").glob("*.json")))
+
+
+def test_a_folder_the_tool_did_not_write_is_refused_and_untouched(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    with pytest.raises(SweepError, match="not a sweep folder"):
+        run_sweep(parse_sweep(SMALL), mine, progress=False)
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+
+
+@pytest.mark.parametrize("spec, message", [
+    ([1, 2], "a sweep file is a mapping"),
+    ({"runs": []}, "non-empty list"),
+    ({"runs": [{"scenarios": ["nope"]}]}, "does not exist"),
+    ({"runs": [{"scenarios": [{"builtin": "nope"}]}]}, "unknown built-in 'nope'"),
+    ({"runs": [{"scenarios": ["head-on"], "methods": ["fast"]}]}, "unknown method 'fast'"),
+    ({"runs": [{"scenarios": ["head-on"], "presets": ["x"]}]}, "unknown preset 'x'"),
+    ({"runs": [{"scenarios": ["head-on"], "grid": {"gama": [1, 2]}}]}, "unknown parameter name"),
+    ({"runs": [{"scenarios": ["head-on"], "grid": {"gamma": [-1]}}]}, "gamma must be > 0"),
+    ({"runs": [{"scenarios": ["head-on"], "trials": 2, "seeds": [1]}]}, "not both"),
+    ({"runs": [{"scenarios": ["head-on"], "trials": -1}]}, "trials must be an integer >= 0"),
+    ({"runs": [{"scenarios": [{"builtin": "circle-swap", "density": 0.2}]}]}, "density applies to dense-crowd"),
+    ({"runs": [{"scenarios": [{"builtin": "dense-crowd", "density": 0.9}]}]}, "area fraction in"),
+    ({"runs": [{"scenarios": ["head-on"], "colour": 1}]}, "unknown key"),
+    ({"runs": [{"scenarios": ["head-on"], "steps": 0}]}, "steps must be an integer >= 1"),
+])
+def test_bad_sweep_files_get_one_line_errors(spec, message):
+    with pytest.raises(SweepError, match=message) as e:
+        parse_sweep(spec)
+    assert "\n" not in str(e.value)
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    from deadlock_cbf.cli import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("runs:\n  - scenarios: [head-on]\n    methods: [adaptive\n")
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bad.yaml:" in err and "not valid YAML" in err
+    ok = tmp_path / "ok.yaml"
+    ok.write_text("scenarios: [head-on]\n")
+    assert main(["sweep", str(ok), "--out", str(tmp_path / "o"), "--executor", "process", "--address", "x:1"]) == 2
+    assert "--address is for" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_scenario_files_resolve_beside_the_sweep_file(tmp_path):
+    root = Path(__file__).parents[1]
+    sweep_file = tmp_path / "s.yaml"
+    example = root / "examples" / "bounded_crowd.yaml"
+    sweep_file.write_text(yaml.safe_dump({"scenarios": [{"file": os.path.relpath(example, tmp_path)}],
+                                          "methods": ["adaptive"], "steps": 5}))
+    sweep = load_sweep(sweep_file)
+    (row,) = run_sweep(sweep, tmp_path / "o", progress=False)
+    assert row["label"] == "bounded_crowd" and row["agents"] >= 2 and np.isfinite(row["min_separation"])
