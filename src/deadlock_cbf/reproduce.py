@@ -291,8 +291,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         lines.append("| method | " + " | ".join(f"N={n}" for n in ns) + " |")
         lines.append("|---" * (len(ns) + 1) + "|")
         for m, rows in res["fig4"].items():
-            cells = [(f"{t['mean']:.2f} [{t['min']:.2f}, {t['max']:.2f}]; {v['success']}" if (t := v["slowest_time_to_goal"])
-                      else "never") for v in rows.values()]
+            cells = [(f"{t['mean']:.2f} [{t['min']:.2f}, {t['max']:.2f}]; {v['success']}"
+                      if (t := v["slowest_time_to_goal"]) else "never") for v in rows.values()]
             lines.append(f"| {m} | " + " | ".join(cells) + " |")
         collisions = sum(v["collisions"] for rows in res["fig4"].values() for v in rows.values())
         lines += ["", f"Collisions over all Fig. 4 runs: {collisions}.", "",

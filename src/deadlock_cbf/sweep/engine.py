@@ -96,7 +96,7 @@ def warm_up(tasks: Sequence[Task]) -> float:
         if key in seen:
             continue
         seen.add(key)
-        simulate(sc, Controller(t.method, preset(t.preset).replace(**{**sc.params, **t.params})), steps=2)
+        simulate(sc, Controller(t.method, preset(t.preset or "").replace(**{**sc.params, **t.params})), steps=2)
     return time.perf_counter() - t0
 
 

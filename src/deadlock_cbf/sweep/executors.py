@@ -20,7 +20,7 @@ from typing import Any
 
 from .spec import SweepError
 
-__all__ = ["EXECUTORS", "make_executor", "RayExecutor", "THREAD_VARIABLES"]
+__all__ = ["EXECUTORS", "make_executor", "PinnedProcessPool", "RayExecutor", "THREAD_VARIABLES"]
 
 EXECUTORS = ("process", "dask", "ray")
 #: the thread counts pinned to 1 in every worker
@@ -42,6 +42,15 @@ def pinned_threads() -> Iterator[None]:
                 os.environ[k] = v
 
 
+class PinnedProcessPool(ProcessPoolExecutor):
+    """A spawned process pool whose workers start with one BLAS/OpenMP/numba thread each: the variables are set
+    only while a worker may be started (in ``submit``), so this process's own numba never sees them change."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        with pinned_threads():
+            return super().submit(fn, *args, **kwargs)
+
+
 @contextlib.contextmanager
 def make_executor(kind: str, jobs: int, address: str | None = None) -> Iterator[Executor]:
     """An executor of ``kind`` with ``jobs`` workers (``address``: an existing Dask scheduler or Ray cluster),
@@ -50,18 +59,17 @@ def make_executor(kind: str, jobs: int, address: str | None = None) -> Iterator[
         raise SweepError(f"unknown executor {kind!r}; choose one of {', '.join(EXECUTORS)}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise SweepError(f"--jobs must be a positive integer. Got {jobs!r}")
-    with pinned_threads():
-        if kind == "process":
-            import multiprocessing
+    if kind == "process":
+        import multiprocessing
 
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-                yield pool
-        elif kind == "dask":
-            with _dask(jobs, address) as pool:
-                yield pool
-        else:
-            with _ray(jobs, address) as pool:
-                yield pool
+        with PinnedProcessPool(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            yield pool
+    elif kind == "dask":
+        with _dask(jobs, address) as pool:
+            yield pool
+    else:
+        with _ray(jobs, address) as pool:
+            yield pool
 
 
 @contextlib.contextmanager

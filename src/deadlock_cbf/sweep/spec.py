@@ -204,7 +204,7 @@ def _expand(block: Any, root: int, base: Path, where: str) -> list[Task]:
             label, family = sc.pop("label"), sc.pop("family")
             budget = sc.pop("steps", None) or steps
             dim_ok = "orca" in methods and _orca_applies(sc, base)
-            trial_seeds = [(None, 0)] if symmetric else []
+            trial_seeds: list[tuple[int | None, int]] = [(None, 0)] if symmetric else []
             trial_seeds += [(s, k + 1) for k, s in enumerate(seeds)]
             trial_seeds += [(_drawn_seed(root, sc, k), k + 1) for k in range(trials)]
             for method in methods:

@@ -38,7 +38,7 @@ def summarize(rows: Sequence[dict[str, Any]], families: dict[str, str] | None = 
         times = np.array([r["time_s"] for r in rs if r["time_s"] is not None], dtype=float)
         means = [r["mean_time_s"] for r in rs if r["mean_time_s"] is not None]
         ratios = [r["vs_free_flight"] for r in rs if r.get("vs_free_flight") is not None]
-        q = (lambda p: float(np.percentile(times, p)) if times.size else None)  # noqa: E731
+        q = (lambda p, t=times: float(np.percentile(t, p)) if t.size else None)  # noqa: E731
         out.append({
             "family": (families or {}).get(label, label), "label": label, "agents": rs[0]["agents"],
             "variant": variant, "method": method, "trials": len(rs), "successes": sum(r["reached"] for r in rs),

@@ -64,7 +64,7 @@ def run_tasks(tasks: Sequence[Task], out: str | Path | None, save_trajectories: 
     if first.method == "orca":
         trajs = [simulate_orca(sc, steps=t.steps) for sc, t in zip(scenarios, tasks)]
     else:
-        ctl = [Controller(t.method, preset(t.preset).replace(**{**sc.params, **t.params}))
+        ctl = [Controller(t.method, preset(t.preset or "").replace(**{**sc.params, **t.params}))
                for sc, t in zip(scenarios, tasks)]
         if len(tasks) == 1:
             trajs = [simulate(scenarios[0], ctl[0], steps=first.steps, stop_when_settled=first.stop_when_settled)]
