@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from deadlock_cbf import Controller, builtin, compute_metrics, preset, simulate
 from deadlock_cbf.faults import Faults
+from deadlock_cbf.sweep import make_executor
 
 FAULTS = {
     "none": {},
@@ -55,7 +55,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
     args = ap.parse_args()
     jobs = [(f, p, args.agents, s) for f in FAULTS for p in ("roundabout", "paper") for s in range(1, args.trials + 1)]
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+    with make_executor("process", args.jobs) as pool:  # spawned, one numba/BLAS thread per worker
         rows = list(pool.map(run_one, jobs, chunksize=4))
     lines = [f"Fault campaign: circle-swap N = {args.agents}, {args.trials} seeded trials per cell, method adaptive, "
              "800 steps (radius 2; lengths in the scenario's unit).", "",

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +29,7 @@ import numpy as np
 from deadlock_cbf import Controller, builtin, compute_metrics, preset, simulate
 from deadlock_cbf.movers import Mover
 from deadlock_cbf.robots import RobotProfile
+from deadlock_cbf.sweep import make_executor
 
 HOLONOMIC = RobotProfile("holonomic 1 m/s", v_max=1.0, a_max=1.0, source="ROSbot 2 PRO speed and acceleration")
 
@@ -81,7 +81,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
     args = ap.parse_args()
     jobs = [(c, s) for c in CASES for s in range(1, args.trials + 1)]
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+    with make_executor("process", args.jobs) as pool:  # spawned, one numba/BLAS thread per worker
         rows = list(pool.map(run_one, jobs))
     lines = [f"Robot-realistic campaign: {args.trials} seeded trials per case, method adaptive, default formulation "
              "(lengths in the scenario's unit; the ×10 scenarios: 10 units = 1 m).", "",

@@ -170,17 +170,17 @@ def _run(args: argparse.Namespace) -> None:
 def _reproduce(args: argparse.Namespace) -> None:
     from tqdm import tqdm
 
-    from .reproduce import _jobs, reproduce
+    from .reproduce import count_runs, reproduce
     from .runner import output_dir
 
     if args.jobs is not None and args.jobs < 1:
         raise DeadlockCBFError(f"--jobs must be a positive number of worker processes. Got {args.jobs}")
     kw = {"ns": (4, 5), "trials": 2, "steps": 150} if args.quick else {}
-    total = len(_jobs(kw.get("ns", range(4, 13)), kw.get("trials", 10), kw.get("steps", 500)))  # type: ignore[arg-type]
+    total = count_runs(kw.get("ns", range(4, 13)), kw.get("trials", 10), kw.get("steps", 500))  # type: ignore[arg-type]
     from ._numba_cache import announce_compilation
 
     announce_compilation()  # the workers compile before the first job completes
-    with output_dir(args.out, args.overwrite) as tmp, tqdm(total=total, desc="reproduce", unit="job") as bar:
+    with output_dir(args.out, args.overwrite) as tmp, tqdm(total=total, desc="reproduce", unit="run") as bar:
         summary = reproduce(tmp, jobs=args.jobs, progress=bar.update, **kw)  # type: ignore[arg-type]
     for p, res in summary["presets"].items():
         if res["claims"] is None:  # 150-step runs of N = 4, 5 say nothing of claims made at t = 500, N up to 12

@@ -13,25 +13,27 @@ four claims reproduced.
 
 from __future__ import annotations
 
+import contextlib
 import json
-import multiprocessing
 import os
+import tempfile
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from .builtins import builtin
-from .controller import METHODS, Controller
+from .controller import METHODS
 from .metrics import compute_metrics, distance_to_goal
 from .params import preset
 from .runner import run
-from .simulator import Trajectory, simulate_many
+from .simulator import Trajectory
+from .sweep import make_executor, parse_sweep, run_sweep
 
-__all__ = ["reproduce", "FIG1_STEPS", "SNAPSHOT_STEPS"]
+__all__ = ["reproduce", "count_runs", "fig4_sweep", "FIG1_STEPS", "SNAPSHOT_STEPS"]
 
 FIG1_STEPS = (50, 70, 100, 200, 300, 500)
 SNAPSHOT_STEPS = (25, 50, 75, 100, 200, 500)
@@ -40,44 +42,35 @@ PRESETS = ("paper", "roundabout")
 
 @dataclass(frozen=True)
 class Job:
-    kind: str  # "swap", "circle" or "robot"
+    kind: str  # "swap" or "robot" (Fig. 4's circles are a sweep: fig4_sweep)
     preset: str
     method: str
-    n: int = 4
-    seeds: tuple[int, ...] = ()
     steps: int | None = None
 
 
-def _run_job(job: Job) -> tuple[Job, Any]:
-    """A swap or robot run (its trajectory), or all seeded circle trials of one N (their metrics, seed order).
-
-    The trials of one N are simulated together (:func:`~deadlock_cbf.simulator.simulate_many`): each evolves
-    exactly as alone, and the per-step overhead is shared.
-    """
-    if job.kind != "circle":
-        sc = builtin("paper-swap" if job.kind == "swap" else "obstacle-swap")
-        return job, run(sc, job.method, preset(job.preset), steps=job.steps)
-    scenarios = [builtin("circle-swap", job.n).perturbed(s) for s in job.seeds]
-    rows = []
-    for traj in simulate_many(scenarios, Controller(job.method, preset(job.preset)), steps=job.steps):
-        m = compute_metrics(traj)
-        times = m["time_to_goal"]
-        rows.append({"final": m["mean_final_distance"], "all_reached": m["all_reached"],
-                     "slowest_time": max(times) if m["all_reached"] else None,
-                     "collisions": m["collisions"], "min_separation": m["min_separation"],
-                     "fallbacks": m["fallbacks"]})
-    return job, rows
+def _run_job(job: Job) -> tuple[Job, Trajectory]:
+    """A swap or robot run: its trajectory (the figures need it)."""
+    sc = builtin("paper-swap" if job.kind == "swap" else "obstacle-swap")
+    return job, run(sc, job.method, preset(job.preset), steps=job.steps)
 
 
-def _jobs(ns: Sequence[int], trials: int, steps: int) -> list[Job]:
-    jobs: list[Job] = []
-    for p in PRESETS:
-        for m in METHODS:
-            jobs.append(Job("swap", p, m, steps=steps))
-            jobs.append(Job("robot", p, m, steps=None if steps >= 500 else steps))
-            for n in ns:
-                jobs.append(Job("circle", p, m, n=n, seeds=tuple(range(1, trials + 1)), steps=steps))
-    return jobs
+def _jobs(steps: int) -> list[Job]:
+    return [Job(kind, p, m, steps=steps if kind == "swap" or steps < 500 else None)
+            for p in PRESETS for m in METHODS for kind in ("swap", "robot")]
+
+
+def count_runs(ns: Sequence[int], trials: int, steps: int) -> int:
+    """How many runs :func:`reproduce` makes (its progress total)."""
+    return len(_jobs(steps)) + len(ns) * trials * len(METHODS) * len(PRESETS)
+
+
+def fig4_sweep(ns: Sequence[int], trials: int, steps: int) -> dict[str, Any]:
+    """Fig. 4 as a sweep file (``deadlock-cbf sweep``): circle swaps of every N, the three methods, both presets,
+    seeds 1…trials simulated together per case (each exactly as alone), ``steps`` steps, not stopped early."""
+    return {"name": "reproduce-fig4", "runs": [{
+        "scenarios": [{"builtin": "circle-swap", "agents": list(ns)}], "methods": list(METHODS),
+        "presets": list(PRESETS), "seeds": list(range(1, trials + 1)), "symmetric": False, "steps": steps,
+        "stop_when_settled": False, "batch": trials}]}
 
 
 def _first_below(curve: np.ndarray, level: float = 0.5) -> int | None:
@@ -148,22 +141,18 @@ def reproduce(
 
     # the claims are about t = 500 and N = 4…12: a smaller run (--quick) does not judge them
     full = steps >= 500 and set(range(4, 13)) <= set(ns)
-    work = sorted(_jobs(ns, trials, steps), key=lambda j: -j.n * max(len(j.seeds), 1))  # longest first
+    spec = fig4_sweep(ns, trials, steps)
+    sweep = parse_sweep(spec, text=yaml.safe_dump(spec, sort_keys=False))
     workers = jobs if jobs is not None else min(2, os.cpu_count() or 1)
-    results: list[tuple[Job, Any]] = []
-    if workers > 1:
-        # spawned, not forked: a fork after numba's OpenMP threads started (any earlier parallel run in this
-        # process) is terminated by OpenMP
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for res in pool.map(_run_job, work, chunksize=1):
-                results.append(res)
-                if progress:
-                    progress(1)
-    else:
-        for job in work:
-            results.append(_run_job(job))
-            if progress:
-                progress(1)
+    tick = (lambda _row: progress(1)) if progress else None  # noqa: E731
+    with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
+        pool = stack.enter_context(make_executor("process", workers)) if workers > 1 else None
+        runs = [pool.submit(_run_job, job) for job in _jobs(steps)] if pool else None  # beside the sweep's tasks
+        rows = run_sweep(sweep, Path(tmp) / "fig4", pool, progress=False, on_row=tick)
+        results = [f.result() for f in runs] if runs is not None else [_run_job(job) for job in _jobs(steps)]
+        if progress:
+            progress(len(results))
+    (out / "fig4.sweep.yaml").write_text(sweep.text)
 
     summary: dict[str, Any] = {"settings": {"ns": list(ns), "trials": trials, "steps": steps,
                                             "seeds": list(range(1, trials + 1))}, "presets": {}}
@@ -172,12 +161,11 @@ def reproduce(
     circles: dict[str, dict[str, dict[int, list[dict[str, Any]]]]] = {
         p: {m: {n: [] for n in ns} for m in METHODS} for p in PRESETS}
     for job, res in results:
-        if job.kind == "swap":
-            swaps[job.preset][job.method] = res
-        elif job.kind == "robot":
-            robots[job.preset][job.method] = res
-        else:
-            circles[job.preset][job.method][job.n].extend(res)
+        (swaps if job.kind == "swap" else robots)[job.preset][job.method] = res
+    for r in rows:
+        circles[r["preset"]][r["method"]][r["agents"]].append(
+            {"final": r["final_distance_mean"], "all_reached": r["reached"], "slowest_time": r["time_s"],
+             "collisions": r["collisions"], "min_separation": r["min_separation"], "fallbacks": r["fallbacks"]})
 
     for p in PRESETS:
         fig1 = {m: _fig1_numbers(swaps[p][m]) for m in METHODS}
