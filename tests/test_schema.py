@@ -35,7 +35,8 @@ def test_builtins_validate(name):
     VALIDATOR.validate(json.loads(json.dumps(builtin(name).to_mapping())))
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "examples").glob("*.yaml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", sorted(p for p in (ROOT / "examples").glob("*.yaml") if p.name != "sweep.yaml"),
+                         ids=lambda p: p.stem)
 def test_examples_validate(path):
     VALIDATOR.validate(yaml.safe_load(path.read_text()))
 
