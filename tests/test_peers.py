@@ -51,3 +51,15 @@ def test_crowd_bench_runs_both_and_reports_the_split():
         "neighbours", "gather", "rows + solve", "rest of the step"}
     text = "\n".join(format_crowd(res))
     assert "| 60 |" in text and "Growth exponent, orca" in text
+
+
+def test_bench_command_runs_and_collects_peer_warnings(capsys):
+    """`deadlock-cbf bench --quick` measures every stage and reports the peers' warnings once each, counted,
+    instead of flooding stderr."""
+    from deadlock_cbf.cli import main
+
+    assert main(["bench", "--quick"]) == 0
+    out, err = capsys.readouterr()
+    assert "Per-agent solve of Eq. 20" in out and "Whole adaptive step" in out and "dense crowd" in out.lower()
+    assert "warning" not in err.lower()
+    assert err.count("bench: ") == 4  # the four stages, announced as they start

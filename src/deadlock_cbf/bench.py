@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import importlib.util
 import time
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -85,7 +86,8 @@ def _instances(k: int, count: int, seed: int = 0, method: str = "deadlock-resolu
 def _take(obs: Any, idx: Array) -> Any:
     from .observation import ObservationBatch
 
-    return ObservationBatch(**{f: getattr(obs, f)[idx] for f in obs.__dataclass_fields__})
+    return ObservationBatch(**{f: None if getattr(obs, f) is None else getattr(obs, f)[idx]
+                               for f in obs.__dataclass_fields__})
 
 
 #: a peer's solve of min ½zᵀHz + fᵀz s.t. Az ≤ b, given (dense H, f, A, b, lower bounds of Az, daqp senses)
@@ -312,8 +314,21 @@ def step_vs_loops(n: int = 1000, subset: int = 50) -> dict[str, Any]:
 
 
 def run_bench(quick: bool = False, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Every measurement; ``quick`` shrinks the sizes (for tests and smoke runs); ``progress`` gets each stage."""
-    say = progress or (lambda msg: None)
+    """Every measurement; ``quick`` shrinks the sizes (for tests and smoke runs); ``progress`` gets each stage.
+    The peers' warnings (OSQP's infeasibility notes, qpsolvers' matrix conversions, ...) are collected, counted and
+    reported once each (``res["peer_warnings"]``), not printed as they come."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = _run_bench(quick, progress or (lambda msg: None))
+    counts: dict[str, int] = {}
+    for w in caught:
+        text = f"{w.category.__name__}: {str(w.message).splitlines()[0] if str(w.message) else ''}"
+        counts[text] = counts.get(text, 0) + 1
+    res["peer_warnings"] = counts
+    return res
+
+
+def _run_bench(quick: bool, say: Callable[[str], None]) -> dict[str, Any]:
     t0 = time.perf_counter()
     ctl, obs, _ = _instances(3, 2)
     ctl.command_batch(obs)  # JIT warm-up (compiled once, cached on disk)
@@ -380,4 +395,7 @@ def format_report(res: dict[str, Any]) -> str:
         lines.append(f"\nFitted exponent of the step time from N = 1 000 to 10 000: {fs['exponent_1000_10000']:.2f}")
     if "crowd" in res:
         lines += format_crowd(res["crowd"])
+    if res.get("peer_warnings"):
+        lines += ["", "Warnings raised during the run (peers' solvers, counted, each once):"]
+        lines += [f"- {n}× {text}" for text, n in sorted(res["peer_warnings"].items(), key=lambda kv: -kv[1])]
     return "\n".join(lines)
