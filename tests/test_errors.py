@@ -248,3 +248,57 @@ def test_yaml_syntax_errors_are_one_line(tmp_path, capsys, text, words):
     assert main(["run", str(path), "--method", "adaptive", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and words in err and "not valid YAML" in err
+
+
+def _plain_fields(rng, d=2, k=5):
+    from deadlock_cbf.rotation import rot2
+
+    Q = rot2(np.array([0.4]))[0] if d == 2 else np.eye(3)
+    return {"x": rng.normal(size=d), "goal": rng.normal(size=d) * 5, "radius": 0.7, "Q": np.ascontiguousarray(Q),
+            "u_last": rng.normal(size=d), "neighbor_x": rng.normal(size=(k, d)) * 4,
+            "neighbor_radius": rng.uniform(0.3, 1.0, k), "neighbor_u": rng.normal(size=(k, d))}
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_the_observation_fast_path_equals_the_checked_path(d):
+    """Plain float arrays take the one-pass fast path; lists take the field-by-field path: the same observation,
+    the same command."""
+    from deadlock_cbf import Controller, Observation
+
+    rng = np.random.default_rng(3)
+    fields = _plain_fields(rng, d)
+    fast = Observation(**fields)
+    slow = Observation(**{k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in fields.items()})
+    for name in fast.__dataclass_fields__:
+        a, b = getattr(fast, name), getattr(slow, name)
+        if a is None or b is None:
+            assert a is b, name
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=name)
+            assert np.asarray(a).dtype == np.asarray(b).dtype and np.shape(a) == np.shape(b), name
+    ctl = Controller("adaptive")
+    ca, cb = ctl.command(fast), ctl.command(slow)
+    np.testing.assert_array_equal(ca.u, cb.u)
+    assert ca.zeta == cb.zeta and ca.risk == cb.risk
+
+
+@pytest.mark.parametrize("field, index, value, message", [
+    ("neighbor_x", (2, 1), np.nan, r"neighbor_x must be finite. Got neighbor_x\[\(2, 1\)\] = nan"),
+    ("u_last", (0,), np.inf, r"u_last must be finite"),
+    ("neighbor_radius", (3,), -0.5, r"neighbor_radius must be > 0. Got neighbor_radius\[\(3,\)\] = "),
+    ("x", (1,), 2e12, r"x\[\(1,\)\] = 2000000000000.0 is beyond"),
+    ("Q", (0, 0), 0.9, r"Q must be a rotation"),
+])
+def test_bad_values_in_plain_arrays_are_named_as_before(field, index, value, message):
+    """The fast path only accepts; a bad value in a plain array goes to the checked path, which names it."""
+    from deadlock_cbf import Observation
+
+    fields = _plain_fields(np.random.default_rng(5))
+    fields[field] = fields[field].copy()
+    fields[field][index] = value
+    with pytest.raises(InvalidInputError, match=message):
+        Observation(**fields)
+    fields["radius"] = -1.0
+    fields[field][index] = 0.5 if field != "Q" else 1.0
+    with pytest.raises(InvalidInputError, match="radius must be > 0"):
+        Observation(**fields)

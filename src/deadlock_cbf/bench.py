@@ -86,7 +86,7 @@ def _instances(k: int, count: int, seed: int = 0, method: str = "deadlock-resolu
 def _take(obs: Any, idx: Array) -> Any:
     from .observation import ObservationBatch
 
-    return ObservationBatch(**{f: None if getattr(obs, f) is None else getattr(obs, f)[idx]
+    return ObservationBatch(**{f: None if getattr(obs, f) is None else getattr(obs, f)[idx]  # type: ignore[arg-type]
                                for f in obs.__dataclass_fields__})
 
 

@@ -151,8 +151,11 @@ def _run(args: argparse.Namespace) -> None:
     scenario = resolve_scenario(args.scenario, args.agents, args.seed, args.robot)
     params, preset_name = resolve_params(scenario, args.preset, parse_set(args.set))
     from ._numba_cache import announce_compilation
+    from .checks import check_run_size
 
-    cold = announce_compilation()
+    if args.steps is None or (isinstance(args.steps, int) and args.steps >= 1):  # else run() names the bad value
+        check_run_size(scenario.n_agents, scenario.dim, args.steps or scenario.steps, params.sensing_radius)
+    cold = announce_compilation()  # after every check that needs no kernel: an error stays one line
     with output_dir(args.out, args.overwrite) as tmp:
         traj = run(scenario, args.method, params, steps=args.steps, solver=args.solver,
                    faults=parse_faults(args.fault))

@@ -21,7 +21,7 @@ Example:
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,6 +57,7 @@ class Controller:
     def __init__(self, method: str = "adaptive", params: Params | None = None, *, solver: str = "numba") -> None:
         self._gains: dict[int, Any] = {}
         self._entry: dict[int, Any] = {}  #: the one-robot kernel's compiled entry per dimension
+        self._layouts: dict[tuple[int, int, int], RowLayout] = {}  #: by (sensed others, d, limit rows)
         self.method = method
         self.params = params if params is not None else Params()
         self.solver = solver
@@ -70,7 +71,7 @@ class Controller:
         if value not in METHODS:
             raise InvalidParameterError(f"unknown method {value!r}; choose one of {', '.join(METHODS)}")
         self._method = value
-        self._gains, self._entry = {}, {}
+        self._gains, self._entry, self._layouts = {}, {}, {}
 
     @property
     def params(self) -> Params:
@@ -83,7 +84,7 @@ class Controller:
                 f"params must be a deadlock_cbf.Params (e.g. Params.from_mapping({{...}})). "
                 f"Got: {type(value).__name__}")
         self._params = value
-        self._gains, self._entry = {}, {}
+        self._gains, self._entry, self._layouts = {}, {}, {}
 
     @property
     def solver(self) -> str:
@@ -127,10 +128,11 @@ class Controller:
             raise InvalidInputError(f"command() takes an Observation. Got: {type(obs).__name__}")
         d = obs.x.shape[0]
         g = self._gains.get(d) or self.gains(d)
-        nx, ox = cast(Array, obs.neighbor_x), cast(Array, obs.obstacle_x)  # arrays after validation
-        if self._solver == "numba" and not (g.by_risk and nx.shape[0] and obs.neighbor_risk is None):
-            la, lb = cast(Array, obs.limit_A), cast(Array, obs.limit_b)
-            lay = self.layout(nx.shape[0] + ox.shape[0], d, lb.shape[0])
+        nx, ox = obs.neighbor_x, obs.obstacle_x  # arrays after validation
+        if self._solver == "numba" and not (g.by_risk and nx.shape[0] and obs.neighbor_risk is None):  # type: ignore[union-attr]
+            la, lb = obs.limit_A, obs.limit_b
+            shape = (nx.shape[0] + ox.shape[0], d, lb.shape[0])  # type: ignore[union-attr]
+            lay = self._layouts.get(shape) or self._layouts.setdefault(shape, self.layout(*shape))
             out, rows = np.empty(lay.n_vars - 1), np.empty((2, lay.n_rows), dtype=np.bool_)
             nrisk = obs.neighbor_risk if obs.neighbor_risk is not None else _NO_RISK
             args = (g, obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, nx, obs.neighbor_radius, obs.neighbor_u,
@@ -140,7 +142,7 @@ class Controller:
                 entry = self._entry[d] = kernel.entry_point(kernel.single, args)
             delta, zeta, risk, fallback, status = entry(*args)
             soft = status == INFEASIBLE and self.formulation.soft_fallback
-            braked = fallback and lb.shape[0] > 0
+            braked = fallback and lb.shape[0] > 0  # type: ignore[union-attr]
             if status != FAILED and not soft and not braked:  # those go through the batch path below
                 return Command(u=out[:d], omega=out[d:], delta=delta, zeta=zeta, risk=risk, fallback=fallback,
                                row_active=rows[0], row_present=rows[1], layout=lay)

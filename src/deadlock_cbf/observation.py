@@ -78,10 +78,11 @@ def check_finite(name: str, arr: Array) -> None:
     if _all_finite(arr.reshape(-1)):  # the common case, compiled: NumPy's reductions cost µs on tiny arrays
         return
     idx = tuple(int(i) for i in np.argwhere(~(np.abs(arr) <= MAX_MAGNITUDE))[0])
-    if np.isfinite(arr[idx]):
-        raise InvalidInputError(f"{name}[{idx}] = {arr[idx]!r} is beyond ±{MAX_MAGNITUDE:g}, where the barrier loses "
+    bad = float(arr[idx])
+    if np.isfinite(bad):
+        raise InvalidInputError(f"{name}[{idx}] = {bad!r} is beyond ±{MAX_MAGNITUDE:g}, where the barrier loses "
                                 f"all precision; rescale the scenario's lengths")
-    raise InvalidInputError(f"{name} must be finite. Got {name}[{idx}] = {arr[idx]!r}")
+    raise InvalidInputError(f"{name} must be finite. Got {name}[{idx}] = {bad!r}")
 
 
 def _empty(value: object) -> bool:
@@ -107,7 +108,7 @@ def _check_radius(name: str, r: Array) -> None:
     if _all_positive(r.reshape(-1)):
         return
     idx = tuple(int(i) for i in np.argwhere(~(r > 0))[0])
-    raise InvalidInputError(f"{name} must be > 0. Got {name}[{idx}] = {r[idx]!r}")
+    raise InvalidInputError(f"{name} must be > 0. Got {name}[{idx}] = {float(r[idx])!r}")
 
 
 @dataclass(frozen=True)
@@ -149,6 +150,12 @@ class Observation:
     limit_b: Array | None = None
 
     def __post_init__(self) -> None:
+        if not _fast_path(self):
+            self._validate()
+
+    def _validate(self) -> None:
+        """Convert and check every field, naming the first bad one (the path for any input :func:`_fast_path`
+        does not take)."""
         x = as_array("x", self.x, (None,))
         d = x.shape[0]
         if d not in (2, 3):
@@ -191,6 +198,69 @@ class Observation:
         la = np.zeros((0, d)) if _empty(self.limit_A) else as_array("limit_A", self.limit_A, (None, d))  # type: ignore[arg-type]
         set_(self, "limit_A", la)
         set_(self, "limit_b", as_array("limit_b", [] if self.limit_b is None else self.limit_b, (la.shape[0],)))
+
+
+def _plain(v: object, ndim: int) -> bool:
+    """An array the kernels can read as it is: float64, ``ndim``-dimensional, C-contiguous, aligned, writeable."""
+    return (type(v) is np.ndarray and v.dtype is _F64 and v.ndim == ndim
+            and v.flags.carray)  # C-contiguous, aligned and writeable
+
+
+_F64 = np.dtype(np.float64)  # native float64: one instance, compared by identity (an equality test costs more)
+
+
+#: zero-size arrays by dimension: "nothing sensed" (no element to write, so one instance can serve every observation)
+_NONE = {d: (np.zeros((0, d)), np.zeros(0)) for d in (2, 3)}
+
+
+def _fast_path(o: Observation) -> bool:
+    """Accept ``o`` at once when every given field is already a plain float array of the right shape and one
+    compiled pass finds every value finite, every radius positive and Q a rotation — the robot loop's case, where
+    the per-field checks of :meth:`Observation._validate` would cost more than the command.  Anything else (lists,
+    other dtypes, a bad value): False, and the slow path converts the fields or names the bad one."""
+    x, goal, Q, nx, nr = o.x, o.goal, o.Q, o.neighbor_x, o.neighbor_radius
+    if not (_plain(x, 1) and _plain(goal, 1) and _plain(Q, 2) and _plain(nx, 2) and _plain(nr, 1)):
+        return False
+    d = x.shape[0]
+    k = nx.shape[0]  # type: ignore[union-attr]
+    if d not in (2, 3) or goal.shape[0] != d or Q.shape != (d, d) or nx.shape[1] != d or nr.shape[0] != k:  # type: ignore[union-attr]
+        return False
+    r = o.radius
+    if not isinstance(r, float):  # a Python or NumPy float
+        return False
+    zeros = np.zeros
+    u_last = zeros(d) if o.u_last is None else o.u_last
+    nu = zeros((k, d)) if o.neighbor_u is None else o.neighbor_u
+    if not (_plain(u_last, 1) and u_last.shape[0] == d and _plain(nu, 2) and nu.shape == (k, d)):
+        return False
+    if o.neighbor_risk is not None or o.obstacle_x is not None or o.obstacle_radius is not None or \
+            o.obstacle_u is not None or o.limit_A is not None or o.limit_b is not None:
+        return False
+    if not _all_valid(x, goal, r, Q, u_last, nx, nr, nu):
+        return False
+    set_ = object.__setattr__
+    set_(o, "radius", float(r))
+    set_(o, "u_last", u_last)
+    set_(o, "neighbor_u", nu)
+    rows, values = _NONE[d]
+    set_(o, "obstacle_x", rows)
+    set_(o, "obstacle_radius", values)
+    set_(o, "obstacle_u", rows)
+    set_(o, "limit_A", rows)
+    set_(o, "limit_b", values)
+    return True
+
+
+@njit(cache=True)
+def _all_valid(x, goal, r, Q, u_last, nx, nr, nu):  # noqa: ANN001, ANN202
+    """Every value finite and within ±MAX_MAGNITUDE, radii > 0, Q a rotation: the fast path's one check."""
+    if not (r > 0.0 and r <= MAX_MAGNITUDE):
+        return False
+    if not (_all_finite(x) and _all_finite(goal) and _all_finite(u_last) and _all_finite(nr)):
+        return False
+    if not (_all_finite(Q.reshape(-1)) and _all_finite(nx.reshape(-1)) and _all_finite(nu.reshape(-1))):
+        return False
+    return _all_positive(nr) and _is_rotation(Q)
 
 
 @dataclass

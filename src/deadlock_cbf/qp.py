@@ -9,6 +9,7 @@ deleted, so that all agents' QPs share one shape.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,8 +30,7 @@ class RowLayout:
     n_extra: int = 0  #: rows a formulation adds at the end (e.g. bounds on its rotation state)
     n_limits: int = 0  #: a robot profile's linear rows on u (:mod:`deadlock_cbf.limits`), last
 
-
-    @property
+    @cached_property  # a layout is immutable and shared (one per shape): the one-robot path reads these each cycle
     def n_vars(self) -> int:
         return self.dim + self.n_rot + 1
 
@@ -59,7 +59,7 @@ class RowLayout:
     def limits(self) -> slice:
         return slice(self.extra.stop, self.extra.stop + self.n_limits)
 
-    @property
+    @cached_property
     def n_rows(self) -> int:
         return self.limits.stop
 
