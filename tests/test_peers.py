@@ -49,8 +49,28 @@ def test_crowd_bench_runs_both_and_reports_the_split():
     row = res["60"]
     assert row["ours_ms"] > 0 and row["orca_ms"] > 0 and set(row["split_ms"]) == {
         "neighbours", "gather", "rows + solve", "rest of the step"}
+    e = row["effort"]
+    assert 1.0 <= e["active_rows_mean"] <= e["active_rows_max"] and 0.0 <= e["active_barriers_mean"] <= e[
+        "active_rows_mean"] and e["iterations_mean"] >= 1.0 and e["iterations_max"] >= e["iterations_mean"]
+    assert row["metrics_ms_per_step"] > 0
     text = "\n".join(format_crowd(res))
-    assert "| 60 |" in text and "Growth exponent, orca" in text
+    assert "| 60 |" in text and "Growth exponent, orca" in text and "active-set iterations" in text
+
+
+@pytest.mark.parametrize("k", [0, 1, 2, 3])
+def test_solver_iterations_count_the_rows_that_enter(k):
+    """min ½‖z‖² s.t. z_a ≥ 1 for the first k of 4 coordinates: the active-set method adds one row per iteration
+    (none when z = 0 is feasible), and the count is what the bench reports."""
+    from deadlock_cbf.batched import iterations
+
+    n, m = 4, 4
+    A = np.zeros((1, m, n))
+    b = np.full((1, m), 5.0)  # rows k…m−1: z_a ≥ −5, inactive
+    for a in range(m):
+        A[0, a, a] = -1.0
+    b[0, :k] = -1.0
+    its = iterations(np.ones((1, n)), np.zeros((1, n)), A, b, np.ones((1, m), dtype=bool))
+    assert its.tolist() == [k]
 
 
 def test_bench_command_runs_and_collects_peer_warnings(capsys):

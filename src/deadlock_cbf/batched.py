@@ -47,7 +47,7 @@ def chunks(n_qp: int) -> int:
 def workspace(m: int, n: int) -> tuple:
     """Scratch arrays for :func:`solve_one` on QPs with at most m rows and n variables (two allocations, views)."""
     f = np.empty(m * (n + 2) + n * n + (n + 1) * (n + 1) + 5 * n + 3)
-    ints = np.empty(m + n + 1, dtype=np.int64)
+    ints = np.empty(m + n + 2, dtype=np.int64)  # rows, active set (n + 1) and, last, the iteration count
     o = m * (n + 2)
     M = f[:m * n].reshape((m, n))
     c, scale = f[m * n:m * (n + 1)], f[m * (n + 1):o]
@@ -87,8 +87,10 @@ def _basis(M: np.ndarray, act: np.ndarray, k: int, n: int, Qb: np.ndarray, R: np
 
 @njit(cache=True)
 def _ldp(M: np.ndarray, c: np.ndarray, cnt: int, n: int, ws: tuple) -> tuple[int, int]:
-    """min ½‖y‖² s.t. M[:cnt] y ≤ c[:cnt] (unit rows); y into ws[8], active rows / λ into ws[7] / ws[6]."""
+    """min ½‖y‖² s.t. M[:cnt] y ≤ c[:cnt] (unit rows); y into ws[8], active rows / λ into ws[7] / ws[6], the
+    number of iterations into the last slot of ws[7] (:func:`iterations`)."""
     Qb, R, lam, act, y, zd, w, r = ws[4], ws[5], ws[6], ws[7], ws[8], ws[9], ws[10], ws[11]
+    act[act.shape[0] - 1] = 0
     for q in range(n):
         y[q] = 0.0
     k = 0
@@ -110,6 +112,7 @@ def _ldp(M: np.ndarray, c: np.ndarray, cnt: int, n: int, ws: tuple) -> tuple[int
         lp = 0.0
         while True:
             it += 1
+            act[act.shape[0] - 1] = it
             if it > max_it:
                 return _FAIL, k
             # w = Qᵀ n_p, z = n_p − Q w (twice, for orthogonality), r = R⁻¹ w
@@ -289,3 +292,16 @@ def solve_qp_batch(
     else:
         _batch_serial(*args)
     return z, lam, status
+
+
+@njit(cache=True)
+def iterations(H: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The active-set iterations each of N QPs takes (N,) — solved again, for the bench's statistics."""
+    n_qp, m, n = A.shape
+    ws = workspace(m, n)
+    z, lam = np.empty(n), np.empty(m)
+    out = np.empty(n_qp, dtype=np.int64)
+    for i in range(n_qp):
+        solve_one(H[i], f[i], A[i], b[i], mask[i], z, lam, ws)
+        out[i] = ws[7][ws[7].shape[0] - 1]
+    return out

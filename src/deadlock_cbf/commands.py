@@ -14,7 +14,7 @@ __all__ = ["Command", "CommandBatch"]
 Array = NDArray[np.float64]
 
 
-@dataclass
+@dataclass(slots=True)  # slots: built once per control cycle on the one-robot path, where every µs counts
 class Command:
     """One agent's command and how it was obtained.
 

@@ -144,8 +144,7 @@ class Controller:
             soft = status == INFEASIBLE and self.formulation.soft_fallback
             braked = fallback and lb.shape[0] > 0  # type: ignore[union-attr]
             if status != FAILED and not soft and not braked:  # those go through the batch path below
-                return Command(u=out[:d], omega=out[d:], delta=delta, zeta=zeta, risk=risk, fallback=fallback,
-                               row_active=rows[0], row_present=rows[1], layout=lay)
+                return Command(out[:d], out[d:], delta, zeta, risk, fallback, rows[0], rows[1], lay)  # field order
         return self.command_batch(ObservationBatch.single(obs), validate=False)[0]  # validated on construction
 
     def command_batch(self, obs: ObservationBatch, validate: bool = True) -> CommandBatch:

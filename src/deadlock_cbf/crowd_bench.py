@@ -6,7 +6,8 @@ one step), method ``adaptive``, default formulation.  A step's cost is the diffe
 :func:`~deadlock_cbf.simulate` (the recorder included) over 40, after a warm-up, median of the repeats; ORCA
 (:mod:`deadlock_cbf.peers`, when ``pyrvo`` is installed) runs the same starts and goals the same way.  The split
 times one step of the crowd at its 45th step, stage by stage: neighbour search, observation gather, rows + solve
-(the compiled kernel), and the rest (rotation, integration, broadcast).
+(the compiled kernel), and the rest (rotation, integration, broadcast); at that step also the QPs' effort — active
+rows and active-set iterations per agent — and the cost of :func:`~deadlock_cbf.compute_metrics` per recorded step.
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from .batched import iterations
 from .controller import Controller
+from .metrics import compute_metrics
 from .params import preset
 from .scenarios import Scenario
 from .sensing import gather, sensed
@@ -48,8 +51,32 @@ def _per_step(run: Any, repeat: int) -> float:
     return float(np.median(out))
 
 
-def _split(sc: Scenario, ctl: Controller) -> dict[str, float]:
-    """ms of each stage of the 45th step of the crowd (median of 5)."""
+def _metrics_cost(sc: Scenario, ctl: Controller) -> float:
+    """ms per recorded step of :func:`~deadlock_cbf.compute_metrics` on the crowd's 45-step run (median of 3): what
+    a user pays to judge a run, which must grow like N·k, never like N²."""
+    traj = simulate(sc, ctl, steps=45)
+    times = []
+    for _ in range(3):
+        t = time.perf_counter()
+        compute_metrics(traj)
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)) / 45 * 1e3
+
+
+def _effort(obs: Any, ctl: Controller) -> dict[str, float]:
+    """Per agent at one step: active rows (all, and barrier rows) of the solved QP, and active-set iterations."""
+    cmd = ctl.command_batch(obs, validate=False)
+    qp = ctl.build(obs)
+    its = iterations(qp.H_diag, qp.f, qp.A, qp.b, qp.present)
+    active = cmd.row_active.sum(axis=1)
+    barrier = cmd.row_active[:, cmd.layout.cbf].sum(axis=1)
+    return {"active_rows_mean": float(active.mean()), "active_rows_max": int(active.max()),
+            "active_barriers_mean": float(barrier.mean()), "iterations_mean": float(its.mean()),
+            "iterations_max": int(its.max())}
+
+
+def _split(sc: Scenario, ctl: Controller) -> tuple[dict[str, float], dict[str, float]]:
+    """ms of each stage of the 45th step of the crowd (median of 5), and the QPs' effort at that step."""
     world, state = World.of([sc]), initial_state(sc, ctl)
     for _ in range(44):
         state, _ = advance(world, state, ctl)
@@ -70,7 +97,7 @@ def _split(sc: Scenario, ctl: Controller) -> dict[str, float]:
         stages["gather"].append(t2 - t1)
         stages["rows + solve"].append(t3 - t2)
         stages["rest of the step"].append(max((t4 - t3) - (t3 - t0), 0.0))
-    return {k: float(np.median(v)) * 1e3 for k, v in stages.items()}
+    return {k: float(np.median(v)) * 1e3 for k, v in stages.items()}, _effort(obs, ctl)
 
 
 def crowd_bench(ns: tuple[int, ...] = (1000, 10000), repeat: int = 3) -> dict[str, Any]:
@@ -85,7 +112,8 @@ def crowd_bench(ns: tuple[int, ...] = (1000, 10000), repeat: int = 3) -> dict[st
         row: dict[str, Any] = {"ours_ms": _per_step(lambda k, sc=sc: simulate(sc, ctl, steps=k), repeat) * 1e3}
         row["orca_ms"] = (_per_step(lambda k, sc=sc: simulate_orca(sc, steps=k), repeat) * 1e3 if out["orca"]
                           else None)
-        row["split_ms"] = _split(sc, ctl)
+        row["split_ms"], row["effort"] = _split(sc, ctl)
+        row["metrics_ms_per_step"] = _metrics_cost(sc, ctl)
         obs_k = sensed(sc.starts, sc.radii, 3.0)[0]
         row["neighbours_mean"] = float((obs_k >= 0).sum(axis=1).mean())
         out[str(n)] = row
@@ -115,4 +143,13 @@ def format_crowd(res: dict[str, Any]) -> list[str]:
     for who in ("ours", "orca"):
         if f"exponent_{who}" in res:
             lines.append(f"\nGrowth exponent, {who}: {res[f'exponent_{who}']:.2f}")
+    lines += ["", "The QPs at the 45th step, per agent (mean / max), and compute_metrics per recorded step:",
+              "| N | active rows | active barrier rows (mean) | active-set iterations | metrics ms/step | "
+              "metrics µs per agent-step |", "|---|---|---|---|---|---|"]
+    for key, row in res.items():
+        if key.isdigit():
+            e, mt = row["effort"], row["metrics_ms_per_step"]
+            lines.append(f"| {key} | {e['active_rows_mean']:.2f} / {e['active_rows_max']} | "
+                         f"{e['active_barriers_mean']:.2f} | {e['iterations_mean']:.2f} / {e['iterations_max']} | "
+                         f"{mt:.3f} | {1e3 * mt / int(key):.2f} |")
     return lines
