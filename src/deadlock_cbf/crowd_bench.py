@@ -143,13 +143,15 @@ def format_crowd(res: dict[str, Any]) -> list[str]:
     for who in ("ours", "orca"):
         if f"exponent_{who}" in res:
             lines.append(f"\nGrowth exponent, {who}: {res[f'exponent_{who}']:.2f}")
-    lines += ["", "The QPs at the 45th step, per agent (mean / max), and compute_metrics per recorded step:",
-              "| N | active rows | active barrier rows (mean) | active-set iterations | metrics ms/step | "
-              "metrics µs per agent-step |", "|---|---|---|---|---|---|"]
+    lines += ["", "The QPs at the 45th step, per agent (mean / max); the recorder (a simulate step minus the stages "
+              "above: recording, bookkeeping) and compute_metrics per recorded step:",
+              "| N | active rows | active barrier rows (mean) | active-set iterations | recorder ms/step | "
+              "metrics ms/step | metrics µs per agent-step |", "|---|---|---|---|---|---|---|"]
     for key, row in res.items():
         if key.isdigit():
             e, mt = row["effort"], row["metrics_ms_per_step"]
+            recorder = max(row["ours_ms"] - sum(row["split_ms"].values()), 0.0)  # the run's step minus its stages
             lines.append(f"| {key} | {e['active_rows_mean']:.2f} / {e['active_rows_max']} | "
                          f"{e['active_barriers_mean']:.2f} | {e['iterations_mean']:.2f} / {e['iterations_max']} | "
-                         f"{mt:.3f} | {1e3 * mt / int(key):.2f} |")
+                         f"{recorder:.2f} | {mt:.3f} | {1e3 * mt / int(key):.2f} |")
     return lines
