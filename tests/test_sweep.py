@@ -158,6 +158,8 @@ def test_a_folder_the_tool_did_not_write_is_refused_and_untouched(tmp_path):
     ({"runs": [{"scenarios": [{"builtin": "dense-crowd", "density": 0.9}]}]}, "area fraction in"),
     ({"runs": [{"scenarios": ["head-on"], "colour": 1}]}, "unknown key"),
     ({"runs": [{"scenarios": ["head-on"], "steps": 0}]}, "steps must be an integer >= 1"),
+    ({"runs": [{"scenarios": [{"builtin": "crossing", "agents": 3}]}]}, "crossing.*even number"),
+    ({"runs": [{"scenarios": [{"builtin": "head-on", "agents": 5}]}]}, "fixed number of agents"),
 ])
 def test_bad_sweep_files_get_one_line_errors(spec, message):
     with pytest.raises(SweepError, match=message) as e:
@@ -189,3 +191,18 @@ def test_scenario_files_resolve_beside_the_sweep_file(tmp_path):
     sweep = load_sweep(sweep_file)
     (row,) = run_sweep(sweep, tmp_path / "o", progress=False)
     assert row["label"] == "bounded_crowd" and row["agents"] >= 2 and np.isfinite(row["min_separation"])
+
+
+def test_dry_run_counts_without_running(tmp_path, capsys):
+    from deadlock_cbf.cli import main
+
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(SMALL))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "24 tasks in 12 cases" in out and "0 done" in out and "24 to run" in out
+    assert not (tmp_path / "o").exists()
+    run_sweep(parse_sweep(SMALL), tmp_path / "o", progress=False)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
+    again = capsys.readouterr().out
+    assert "24 done" in again and "0 to run" in again

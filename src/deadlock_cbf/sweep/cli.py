@@ -22,6 +22,8 @@ def add_parser(sub: Any) -> None:
     sp.add_argument("--address", default=None, help="an existing Dask scheduler (tcp://host:8786) or Ray cluster "
                                                     "(host:6379) instead of a local one")
     sp.add_argument("--no-plots", action="store_true", help="tables only")
+    sp.add_argument("--dry-run", action="store_true", help="expand and check the sweep, say how many tasks (and how "
+                                                           "many are done in --out), run nothing")
 
 
 def dispatch(args: argparse.Namespace) -> None:
@@ -35,6 +37,15 @@ def dispatch(args: argparse.Namespace) -> None:
         raise SweepError("--address is for --executor dask or ray (the process pool runs on this machine)")
     jobs = args.jobs if args.jobs is not None else max(1, os.cpu_count() or 1)
     out = Path(args.out)
+    if args.dry_run:
+        from .engine import pending
+
+        cases = {t.case for t in sweep.tasks}
+        todo = pending(out, sweep.tasks) if (out / "sweep.yaml").is_file() else list(sweep.tasks)
+        print(f"sweep {sweep.name!r}: {len(sweep.tasks)} tasks in {len(cases)} cases "
+              f"({len({t.label for t in sweep.tasks})} scenarios × methods × variants); "
+              f"{len(sweep.tasks) - len(todo)} done in {str(out)!r}, {len(todo)} to run")
+        return
     if args.executor == "process" and jobs == 1:
         rows = run_sweep(sweep, out)
     else:

@@ -203,7 +203,7 @@ def _expand(block: Any, root: int, base: Path, where: str) -> list[Task]:
         for sc in _scenario_entries(entry, base, where):
             label, family = sc.pop("label"), sc.pop("family")
             budget = sc.pop("steps", None) or steps
-            dim_ok = "orca" in methods and _orca_applies(sc, base)
+            dim_ok = _orca_applies(sc, base, where)  # builds the scenario once: a bad entry fails here, not in a worker
             trial_seeds: list[tuple[int | None, int]] = [(None, 0)] if symmetric else []
             trial_seeds += [(s, k + 1) for k, s in enumerate(seeds)]
             trial_seeds += [(_drawn_seed(root, sc, k), k + 1) for k in range(trials)]
@@ -273,10 +273,14 @@ def _drawn_seed(root: int, scenario: Mapping[str, Any], trial: int) -> int:
     return int(seq.generate_state(1, dtype=np.uint32)[0])
 
 
-def _orca_applies(sc: Mapping[str, Any], base: Path) -> bool:
+def _orca_applies(sc: Mapping[str, Any], base: Path, where: str) -> bool:
+    """Whether ORCA can run the entry (2-D single integrators); building it checks it (size, file, class)."""
     from .tasks import build_scenario
 
-    built = build_scenario(sc, None, base)
+    try:
+        built = build_scenario(sc, None, base)
+    except DeadlockCBFError as e:
+        raise SweepError(f"{where}: scenario {dict(sc)}: {e}") from None
     return built.dim == 2 and built.dynamics == "single_integrator"
 
 
