@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/schema/sweep.schema.json
 # The evidence suite of docs/formulation.md as a sweep file (deadlock-cbf sweep; run by benchmarks/evidence.py,
 # which turns the sweep's rows into docs/evidence/evidence.md).
 #

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/schema/sweep.schema.json
 # A sweep: success and time to goal against N, three methods, two CLF variants, ten seeded trials per case.
 #   deadlock-cbf sweep examples/sweep.yaml --out out/sweep                 # process pool, every core
 #   deadlock-cbf sweep examples/sweep.yaml --out out/sweep --executor dask  # a local Dask cluster (extra dask)

@@ -59,3 +59,34 @@ def test_what_the_schema_rejects_the_loader_rejects(doc):
     assert not VALIDATOR.is_valid(doc)
     with pytest.raises(ScenarioError):
         from_mapping(doc)
+
+
+SWEEP_SCHEMA = json.loads((ROOT / "docs" / "schema" / "sweep.schema.json").read_text())
+
+
+def test_sweep_schema_has_the_parsers_keys_and_validates_the_shipped_sweeps():
+    from deadlock_cbf.sweep.spec import _BLOCK, _SCENARIO, _TOP
+
+    jsonschema.Draft202012Validator.check_schema(SWEEP_SCHEMA)
+    assert set(SWEEP_SCHEMA["properties"]) == _TOP | _BLOCK
+    assert set(SWEEP_SCHEMA["$defs"]["block"]["properties"]) == _BLOCK
+    assert set(SWEEP_SCHEMA["$defs"]["scenario"]["properties"]) == _SCENARIO
+    validator = jsonschema.Draft202012Validator(SWEEP_SCHEMA)
+    for path in (ROOT / "examples" / "sweep.yaml", ROOT / "benchmarks" / "evidence.yaml",
+                 ROOT / "docs" / "results" / "reproduce" / "fig4.sweep.yaml"):
+        validator.validate(yaml.safe_load(path.read_text()))
+
+
+@pytest.mark.parametrize("bad", [
+    {"runs": [{"scenarios": ["head-on"], "trials": 2, "seeds": [1]}]},
+    {"runs": [{"scenarios": [{"builtin": "nope"}]}]},
+    {"runs": [{"scenarios": ["head-on"], "methods": ["fast"]}]},
+    {"scenarios": ["head-on"], "runs": [{"scenarios": ["head-on"]}]},
+    {"runs": [{"scenarios": [{"builtin": "head-on", "file": "x.yaml"}]}]},
+])
+def test_what_the_sweep_schema_rejects_the_parser_rejects(bad):
+    from deadlock_cbf.sweep import SweepError, parse_sweep
+
+    assert not jsonschema.Draft202012Validator(SWEEP_SCHEMA).is_valid(bad)
+    with pytest.raises(SweepError):
+        parse_sweep(bad)
