@@ -217,11 +217,11 @@ def _plot_by_n(table: Mapping[str, Mapping[int, tuple[float, float, float]]], ax
         if not np.isfinite(mean).any():
             ax.plot([], [], "o-", color=METHOD_COLORS.get(method), label=f"{method}: no trial reached every goal")
             continue
-        ax.errorbar(ns + off, mean, yerr=[mean - lo, hi - mean], fmt="o-", capsize=3,
-                    label=f"{method} ({what})", color=METHOD_COLORS.get(method))
+        ax.errorbar(ns + off, mean, yerr=[mean - lo, hi - mean], fmt="o-", capsize=3, label=method,
+                    color=METHOD_COLORS.get(method))
     ax.set_xlabel("number of agents N")
     ax.set_ylabel(ylabel)
-    ax.legend(fontsize="small", loc="upper left")
+    ax.legend(fontsize="small", title=what, title_fontsize="small", loc="best", framealpha=0.85)
     ax.grid(alpha=0.3)
     return ax
 
