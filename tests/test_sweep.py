@@ -206,3 +206,35 @@ def test_dry_run_counts_without_running(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
     again = capsys.readouterr().out
     assert "24 done" in again and "0 to run" in again
+
+
+def test_a_failing_task_does_not_stop_the_sweep_and_is_retried_on_rerun(tmp_path, monkeypatch, capsys):
+    """One task raises: the others finish and are summarised, the command exits 2 naming the failed task, its
+    result is not kept — and a rerun, the cause fixed, runs only that task."""
+    import deadlock_cbf.sweep.tasks as tasks_mod
+    from deadlock_cbf.cli import main
+
+    spec = {"scenarios": [{"builtin": "circle-swap", "agents": 3}], "methods": ["adaptive"], "seeds": [1, 2, 3],
+            "steps": 60, "batch": 3}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    real = tasks_mod.result_row
+
+    def flaky(task, traj):
+        if task.seed == 2:
+            raise FloatingPointError("a bad step")
+        return real(task, traj)
+
+    monkeypatch.setattr(tasks_mod, "result_row", flaky)
+    argv = ["sweep", str(path), "--out", str(tmp_path / "o"), "--jobs", "1", "--no-plots"]
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    last = err.strip().splitlines()[-1]  # after the progress bar: the one-line error
+    assert last.startswith("deadlock-cbf: error: 1 of 3 tasks failed (first: circle-swap N=3, adaptive, seed 2: "
+                           "FloatingPointError: a bad step)")
+    assert "sweep 'sweep': 2 tasks, 1 cases" in out
+    assert len(list((tmp_path / "o" / "tasks").glob("*.json"))) == 2
+    assert len((tmp_path / "o" / "summary.csv").read_text().splitlines()) == 2  # header + the one case
+    monkeypatch.setattr(tasks_mod, "result_row", real)
+    assert main(argv) == 0
+    assert "1 of 3 tasks to run (2 done before)" in capsys.readouterr().err

@@ -27,7 +27,7 @@ def add_parser(sub: Any) -> None:
 
 
 def dispatch(args: argparse.Namespace) -> None:
-    from .engine import run_sweep
+    from .engine import SweepTaskErrors, run_sweep
     from .executors import make_executor
     from .spec import SweepError, load_sweep
     from .summary import write_summary
@@ -46,11 +46,17 @@ def dispatch(args: argparse.Namespace) -> None:
               f"({len({t.label for t in sweep.tasks})} scenarios × methods × variants); "
               f"{len(sweep.tasks) - len(todo)} done in {str(out)!r}, {len(todo)} to run")
         return
-    if args.executor == "process" and jobs == 1:
-        rows = run_sweep(sweep, out)
-    else:
-        with make_executor(args.executor, jobs, args.address) as pool:
-            rows = run_sweep(sweep, out, pool, jobs)
+    failure = None
+    try:
+        if args.executor == "process" and jobs == 1:
+            rows = run_sweep(sweep, out)
+        else:
+            with make_executor(args.executor, jobs, args.address) as pool:
+                rows = run_sweep(sweep, out, pool, jobs)
+    except SweepTaskErrors as e:  # summarise what finished, then report the failures
+        rows, failure = e.rows, e
+    if not rows:
+        raise failure or SweepError("no task finished")
     table, why = write_summary(out, rows, {t.label: t.family for t in sweep.tasks}, plots=not args.no_plots)
     ok = sum(r["successes"] for r in table)
     print(f"sweep {sweep.name!r}: {len(rows)} tasks, {len(table)} cases, {ok} of {len(rows)} runs brought every "
@@ -59,3 +65,5 @@ def dispatch(args: argparse.Namespace) -> None:
         print(f"deadlock-cbf: note: no summary.parquet: {why}", file=sys.stderr)
     print(f"wrote {out} (results.csv, summary.csv, summary.md{'' if why else ', summary.parquet'}"
           f"{'' if args.no_plots else ', plots/'})")
+    if failure is not None:
+        raise failure

@@ -9,6 +9,8 @@ The sweep folder::
     DIR/results.csv            every task's row;  DIR/summary.csv (.parquet), summary.md, plots/*.png
 
 A killed sweep (Ctrl-C, a lost worker, a power cut) loses only the tasks that were running: rerun the same command.
+A task that raises is reported (:class:`SweepTaskErrors`, after every other task has run) and not kept, so a rerun
+tries it again.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from ..outputs import MARKER
 from .spec import Sweep, SweepError, Task
 from .tasks import RESULT_VERSION, build_scenario, run_tasks, write_atomic
 
-__all__ = ["run_sweep", "pending", "batches", "open_folder", "load_rows", "warm_up"]
+__all__ = ["run_sweep", "pending", "batches", "open_folder", "load_rows", "warm_up", "SweepTaskErrors"]
 
 
 def open_folder(out: Path, sweep: Sweep) -> None:
@@ -109,6 +111,7 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Executor | None = None, j
     """
     out = Path(out)
     open_folder(out, sweep)
+    failed: list[dict[str, Any]] = []
     todo = pending(out, sweep.tasks)
     total, done0 = len(sweep.tasks), len(sweep.tasks) - len(todo)
     bar = _bar(total, done0, progress)
@@ -122,14 +125,14 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Executor | None = None, j
         if executor is None:
             for b in work:
                 for row in run_tasks(b, out, sweep.save_trajectories):
-                    _tick(bar, on_row, row)
+                    _tick(bar, on_row, row, failed)
         else:
             futures: list[Future[Any]] = [executor.submit(run_tasks, b, str(out), sweep.save_trajectories)
                                           for b in work]
             try:
                 for f in as_completed(futures):
                     for row in f.result():
-                        _tick(bar, on_row, row)
+                        _tick(bar, on_row, row, failed)
             except BaseException:
                 for f in futures:
                     f.cancel()
@@ -141,6 +144,13 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Executor | None = None, j
                          f"command again to resume") from None
     bar.close()
     rows = load_rows(out, sweep.tasks)
+    if failed:
+        first = failed[0]
+        raise SweepTaskErrors(
+            f"{len(failed)} of {total} tasks failed (first: {first['label']}, {first['method']}, seed "
+            f"{first['seed']}: {first['error']}); the {len(rows)} finished ones are kept in {str(out)!r} — fix the "
+            f"cause and rerun the same command to run the failed ones again",
+            [rows[t.id] for t in sweep.tasks if t.id in rows], failed)
     missing = [t.id for t in sweep.tasks if t.id not in rows]
     if missing:
         raise SweepError(f"{len(missing)} task(s) left no result in {str(out / 'tasks')!r} (e.g. {missing[0]}); "
@@ -148,9 +158,20 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Executor | None = None, j
     return [rows[t.id] for t in sweep.tasks]
 
 
-def _tick(bar: Any, on_row: Callable[[dict[str, Any]], None] | None, row: dict[str, Any]) -> None:
+class SweepTaskErrors(SweepError):
+    """Some tasks raised: ``rows`` holds the finished tasks' rows (sweep order), ``failed`` the failed ones'."""
+
+    def __init__(self, message: str, rows: list[dict[str, Any]], failed: list[dict[str, Any]]) -> None:
+        super().__init__(message)
+        self.rows, self.failed = rows, failed
+
+
+def _tick(bar: Any, on_row: Callable[[dict[str, Any]], None] | None, row: dict[str, Any],
+          failed: list[dict[str, Any]]) -> None:
     bar.update(1)
-    if on_row is not None:
+    if "error" in row:
+        failed.append(row)
+    elif on_row is not None:
         on_row(row)
 
 

@@ -53,7 +53,21 @@ def build_scenario(entry: Mapping[str, Any], seed: int | None, base: str | Path 
 
 def run_tasks(tasks: Sequence[Task], out: str | Path | None, save_trajectories: bool = False) -> list[dict[str, Any]]:
     """Run ``tasks`` (one case's seeded trials, batched when there is more than one) and return their rows; with
-    ``out`` write each row (and trajectory) into that sweep folder as it is done."""
+    ``out`` write each row (and trajectory) into that sweep folder as it is done.
+
+    A task that raises does not stop the sweep: its row is ``{"id", "label", "method", "seed", "error"}``, kept out
+    of ``tasks/`` (so a rerun tries it again) — a failing batch is retried task by task first."""
+    try:
+        return _run(tasks, out, save_trajectories)
+    except Exception as e:  # noqa: BLE001 - reported per task, with the message
+        if len(tasks) > 1:
+            return [row for t in tasks for row in run_tasks([t], out, save_trajectories)]
+        t = tasks[0]
+        return [{"id": t.id, "label": t.label, "method": t.method, "seed": t.seed,
+                 "error": f"{type(e).__name__}: {e}".splitlines()[0]}]
+
+
+def _run(tasks: Sequence[Task], out: str | Path | None, save_trajectories: bool) -> list[dict[str, Any]]:
     from ..controller import Controller
     from ..params import preset
     from ..peers import simulate_orca
