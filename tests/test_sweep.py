@@ -21,7 +21,8 @@ from deadlock_cbf.sweep import SweepError, load_sweep, make_executor, parse_swee
 SMALL = {"name": "small", "seed": 11, "runs": [{
     "scenarios": [{"builtin": "circle-swap", "agents": [3, 4]}, {"builtin": "dense-crowd", "agents": 6,
                                                                   "density": 0.08}],
-    "methods": ["adaptive", "clf-cbf"], "grid": {"gamma": [0.8, 1.3]}, "trials": 2, "steps": 120}]}
+    "methods": ["adaptive", "clf-cbf"], "params": {"alpha": 0.7, "q": 6.0}, "grid": {"gamma": [0.8, 1.3]},
+    "trials": 2, "steps": 120}]}
 
 
 def _stable(rows):
@@ -62,8 +63,9 @@ def test_a_task_gives_what_a_direct_run_gives():
     from deadlock_cbf.sweep.tasks import run_tasks
 
     (row,) = run_tasks([task], None)
+    assert task.params == {"alpha": 0.7, "q": 6.0, "gamma": 1.3}
     traj = simulate(builtin("circle-swap", 4, task.seed), Controller("adaptive", preset("roundabout").replace(
-        gamma=1.3)), steps=120, stop_when_settled=True)
+        gamma=1.3, alpha=0.7, q=6.0)), steps=120, stop_when_settled=True)
     m = compute_metrics(traj)
     assert row["final_distance_mean"] == m["mean_final_distance"] and row["collisions"] == m["collisions"]
     assert row["reached"] == m["all_reached"] and row["steps"] == m["steps"]
@@ -79,12 +81,16 @@ def test_batched_trials_equal_the_same_trials_alone(tmp_path):
     assert all(r["reached"] for r in alone)
 
 
+#: a local Ray instance binds its gRPC servers to every interface (measured with ray 2.61, whatever the node address),
+#: and tests here listen on 127.0.0.1 only: the Ray check runs when asked for, e.g. on a machine without a network
+RAY_OPT_IN = "DEADLOCK_CBF_TEST_RAY"
+
+
 def test_identical_across_executors_and_summarised(tmp_path):
     pytest.importorskip("distributed")
-    pytest.importorskip("ray")
     sweep = parse_sweep(SMALL)
     inline = run_sweep(sweep, tmp_path / "inline", progress=False)
-    for kind in ("process", "dask", "ray"):
+    for kind in ("process", "dask"):  # Dask's LocalCluster: scheduler, nannies and workers on 127.0.0.1
         with make_executor(kind, 2) as pool:
             rows = run_sweep(sweep, tmp_path / kind, pool, progress=False)
         assert _stable(rows) == _stable(inline), kind
@@ -98,6 +104,18 @@ def test_identical_across_executors_and_summarised(tmp_path):
     assert len(csv_lines) == 1 + len(table) and csv_lines[0].startswith("family,label,agents,variant,method")
     plots = sorted(p.name for p in (tmp_path / "inline" / "plots").iterdir())
     assert plots == ["circle_swap.png"]  # the only family with more than one N
+
+
+@pytest.mark.skipif(not os.environ.get(RAY_OPT_IN), reason=f"a local Ray instance listens on every interface; set "
+                                                            f"{RAY_OPT_IN}=1 to run it")
+def test_ray_gives_the_same_results_as_in_process(tmp_path):
+    pytest.importorskip("ray")
+    sweep = parse_sweep(SMALL)
+    inline = run_sweep(sweep, tmp_path / "inline", progress=False)
+    with make_executor("ray", 2) as pool:
+        assert pool.submit(divmod, 7, 2).result() == (3, 1)  # any callable, builtins included
+        rows = run_sweep(sweep, tmp_path / "ray", pool, progress=False)
+    assert _stable(rows) == _stable(inline)
 
 
 def test_killed_and_resumed_sweep_finishes_with_the_same_results(tmp_path):

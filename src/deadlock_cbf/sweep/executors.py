@@ -5,7 +5,8 @@
 * ``dask``: a ``distributed.Client`` executor — on the scheduler ``address`` given (``tcp://host:8786``), else on a
   ``LocalCluster`` of ``jobs`` single-threaded worker processes on 127.0.0.1 (extra ``dask``).
 * ``ray``: Ray tasks behind the same interface — on the cluster ``address`` given, else a local instance of
-  ``jobs`` CPUs (extra ``ray``).
+  ``jobs`` CPUs (extra ``ray``; a local instance's servers listen on every interface, as Ray 2.61 does whatever
+  node address it is given).
 
 Every worker must see the sweep folder (on a cluster: a shared file system); it writes its results there.
 """
@@ -110,17 +111,17 @@ def _ray(jobs: int, address: str | None) -> Iterator[Executor]:
 
 
 class RayExecutor(Executor):
-    """``concurrent.futures`` over Ray tasks: ``submit`` runs ``fn(*args)`` as a remote task of one CPU and
-    returns its ``ObjectRef.future()``."""
+    """``concurrent.futures`` over Ray tasks: ``submit`` runs ``fn(*args, **kwargs)`` — any picklable callable,
+    builtins included — as a remote task of one CPU and returns its ``ObjectRef.future()``."""
 
     def __init__(self) -> None:
         import ray
 
-        self._ray = ray
-        self._remote: dict[Callable[..., Any], Any] = {}
+        self._apply = ray.remote(num_cpus=1, max_retries=0)(_apply)
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
-        remote = self._remote.get(fn)
-        if remote is None:
-            remote = self._remote[fn] = self._ray.remote(num_cpus=1, max_retries=0)(fn)
-        return remote.remote(*args, **kwargs).future()
+        return self._apply.remote(fn, args, kwargs).future()
+
+
+def _apply(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any]) -> Any:
+    return fn(*args, **kwargs)
