@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import argparse
 import os
-from pathlib import Path
 
 import numpy as np
+from _report import write_report  # benchmarks/_report.py, beside this script
 
 from deadlock_cbf import Controller, builtin, compute_metrics, preset, simulate
 from deadlock_cbf.faults import Faults
@@ -68,10 +68,7 @@ def main() -> None:
             lines.append(f"| {f} | {p} | {len(cell)} | {sum(r['collisions'] > 0 for r in cell)} | "
                          f"{max(0.0, -worst):.3g} | {sum(r['fallbacks'] for r in cell)} | "
                          f"{sum(r['reached'] for r in cell)} |")
-    text = "\n".join(lines) + "\n"
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text)
-    print(text)
+    write_report(args.out, lines)
 
 
 if __name__ == "__main__":

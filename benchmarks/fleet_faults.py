@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from _report import write_report  # benchmarks/_report.py, beside this script
 
 from deadlock_cbf import compute_metrics, simulate
 from deadlock_cbf.runtime.fleet import fleet_from_mapping
@@ -65,10 +66,7 @@ def main() -> None:
                      f"{min(r['gap'] for r in rows):.3f} | {min(r['control_gap'] for r in rows):.3f} | "
                      f"{sum(r['home'] for r in rows)}/{sum(r['live'] for r in rows)} | "
                      f"{float(np.median([r['slowest'] for r in rows])):.2f} | {max(r['late'] for r in rows)} |")
-    text = "\n".join(lines) + "\n"
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text)
-    print(text)
+    write_report(args.out, lines)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from _report import write_report  # benchmarks/_report.py, beside this script
 
 from deadlock_cbf import compute_metrics, simulate
 from deadlock_cbf.runtime.fleet import load_fleet
@@ -83,10 +84,7 @@ def main() -> None:
                      f"{100 * r['sim_late']:.1f} % | "
                      f"{'yes' if r['holds'] else 'no'} | {r['home']}/{r['n']} ({r['slowest']:.1f}) | "
                      f"{r['collisions']} | {r['sim_home']}/{r['n']} ({r['sim_slowest']:.1f}) |")
-    text = "\n".join(lines) + "\n"
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text)
-    print(text)
+    write_report(args.out, lines)
 
 
 if __name__ == "__main__":

@@ -10,9 +10,9 @@ s % 5 == 0; method ``clf-cbf``, ``deadlock-resolution``, ``adaptive`` by s % 3; 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
+from _report import write_report  # benchmarks/_report.py, beside this script
 
 from deadlock_cbf import METHODS, Controller, compute_metrics, preset, simulate
 from deadlock_cbf.builtins import random_crossing
@@ -42,9 +42,7 @@ def main() -> None:
             s[3] += not np.all(np.isfinite(traj.x))
     lines = ["| preset | runs | runs with a collision | deepest overlap | runs with NaN |", "|---|---|---|---|---|"]
     lines += [f"| {p} | {s[0]} | {s[1]} | {s[2]:.3g} | {s[3]} |" for p, s in stats.items()]
-    text = "\n".join(lines) + "\n"
-    Path(args.out).write_text(text)
-    print(text)
+    write_report(args.out, lines)
 
 
 if __name__ == "__main__":
