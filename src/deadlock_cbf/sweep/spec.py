@@ -203,7 +203,7 @@ def _expand(block: Any, root: int, base: Path, where: str) -> list[Task]:
         for sc in _scenario_entries(entry, base, where):
             label, family = sc.pop("label"), sc.pop("family")
             budget = sc.pop("steps", None) or steps
-            dim_ok = _orca_applies(sc, base, where)  # builds the scenario once: a bad entry fails here, not in a worker
+            dim_ok = _checked_orca(sc, base, where)  # builds the scenario once: a bad entry fails here, not in a worker
             trial_seeds: list[tuple[int | None, int]] = [(None, 0)] if symmetric else []
             trial_seeds += [(s, k + 1) for k, s in enumerate(seeds)]
             trial_seeds += [(_drawn_seed(root, sc, k), k + 1) for k in range(trials)]
@@ -273,8 +273,9 @@ def _drawn_seed(root: int, scenario: Mapping[str, Any], trial: int) -> int:
     return int(seq.generate_state(1, dtype=np.uint32)[0])
 
 
-def _orca_applies(sc: Mapping[str, Any], base: Path, where: str) -> bool:
-    """Whether ORCA can run the entry (2-D single integrators); building it checks it (size, file, class)."""
+def _checked_orca(sc: Mapping[str, Any], base: Path, where: str) -> bool:
+    """Build the entry once — which checks it (size, file, class) — and say whether ORCA can run it (2-D single
+    integrators)."""
     from .tasks import build_scenario
 
     try:

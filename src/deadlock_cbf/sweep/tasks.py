@@ -78,12 +78,12 @@ def _run(tasks: Sequence[Task], out: str | Path | None, save_trajectories: bool)
     if first.method == "orca":
         trajs = [simulate_orca(sc, steps=t.steps) for sc, t in zip(scenarios, tasks)]
     else:
-        ctl = [Controller(t.method, preset(t.preset or "").replace(**{**sc.params, **t.params}))
-               for sc, t in zip(scenarios, tasks)]
+        # one case: one controller serves every trial (a scenario's own params: are the same for all its seeds)
+        ctl = Controller(first.method, preset(first.preset or "").replace(**{**scenarios[0].params, **first.params}))
         if len(tasks) == 1:
-            trajs = [simulate(scenarios[0], ctl[0], steps=first.steps, stop_when_settled=first.stop_when_settled)]
-        else:  # one case: one controller serves every trial (a scenario's own params: are the same for all)
-            trajs = simulate_many(scenarios, ctl[0], steps=first.steps or max(sc.steps for sc in scenarios),
+            trajs = [simulate(scenarios[0], ctl, steps=first.steps, stop_when_settled=first.stop_when_settled)]
+        else:
+            trajs = simulate_many(scenarios, ctl, steps=first.steps or max(sc.steps for sc in scenarios),
                                   stop_when_settled=first.stop_when_settled)
     rows = []
     for task, sc, traj in zip(tasks, scenarios, trajs):
