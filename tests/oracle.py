@@ -187,19 +187,36 @@ def roundabout_build(p: Params, method: str, obs):
     sensed = obs.mask.any(axis=1)
     gate = 1.0 - np.exp(-np.sum((obs.x - obs.goal) ** 2, axis=1) / (p.goal_gate * obs.radius) ** 2)
     w = np.where(obs.mask, np.exp(-np.maximum(h_scaled, 0.0)), 0.0)
+    speed = np.linalg.norm(obs.u_last, axis=1)
+    stall = np.exp(-((speed / (p.stall_speed * p.gamma * obs.radius)) ** 2)) * gate
+    static = obs.other_static & obs.mask
+    w_agents = np.where(static, 0.0, w).max(axis=1, initial=0.0)
+    w_obstacles = np.where(static, w, 0.0).max(axis=1, initial=0.0)
+    wmax = np.maximum(w_agents, w_obstacles * stall)  # obstacles count only where the agent stalls
     if method == "adaptive":
-        zeta = np.where(sensed, expit(p.steepness * (risk - p.c)), 0.0) * w.max(axis=1, initial=0.0) ** (
-            1.0 / p.activation_range) * gate
+        zeta = np.where(sensed, expit(p.steepness * (risk - p.c)), 0.0) * wmax ** (1.0 / p.activation_range) * gate
     elif method == "deadlock-resolution":
-        zeta = w.max(axis=1, initial=0.0) * gate
+        zeta = wmax * gate
     else:
         zeta = np.zeros(n)
     wsum = w.sum(axis=1)
     centroid = np.where((wsum > 0)[:, None],
                         np.einsum("nk,nkd->nd", w, obs.other_x) / np.where(wsum > 0, wsum, 1.0)[:, None], obs.x)
-    theta = np.clip(angle(obs.Q), 0.0, p.escape_angle)
-    speed = np.linalg.norm(obs.u_last, axis=1)
-    stall = np.exp(-((speed / (p.stall_speed * p.gamma * obs.radius)) ** 2)) * gate
+    if d == 2:  # signed angle, turning sense σ: kept while open; away from the obstacles where they lead
+        theta = np.clip(angle(obs.Q), -p.escape_angle, p.escape_angle)
+        sense = np.where(theta < -1e-3, -1.0, 1.0)
+        ws = np.where(static, w, 0.0)
+        rel = np.einsum("nk,nkd->nd", ws, obs.other_x - obs.x[:, None, :])
+        eg = obs.goal - obs.x
+        cross = eg[:, 0] * rel[:, 1] - eg[:, 1] * rel[:, 0]
+        norm = np.linalg.norm(eg, axis=1) * np.linalg.norm(rel, axis=1)
+        strength = np.abs(cross) / np.where(norm > 0, norm, 1.0) * (norm > 0)
+        side = np.where(cross >= 0, 1.0, -1.0)
+        switch = (w_obstacles * stall > w_agents) & ((strength > 0.2) | (np.abs(theta) <= 1e-3))
+        sense = np.where(switch, side, sense)
+    else:
+        theta = np.clip(angle(obs.Q), 0.0, p.escape_angle)
+        sense = np.ones(n)
     cap = p.theta_max + stall * (p.escape_angle - p.theta_max)
     if d == 2:
         Q, axis = rot2(theta), None
@@ -224,11 +241,13 @@ def roundabout_build(p: Params, method: str, obs):
     A[:, 4:4 + d, :d] = np.eye(d)
     A[:, 4 + d:, :d] = -np.eye(d)
     u_cap = p.speed_factor * p.gamma * np.maximum(np.linalg.norm(obs.x - obs.goal, axis=1), obs.radius)
+    upper = np.maximum(p.kappa_theta * (cap - sense * theta), -p.omega_max)
+    lower = np.maximum(p.kappa_theta * sense * theta, -p.omega_max)
     b = np.concatenate([np.stack([np.full(n, p.omega_max), np.full(n, p.omega_max),
-                                  np.maximum(p.kappa_theta * (cap - theta), -p.omega_max), p.kappa_theta * theta],
+                                  np.where(sense > 0, upper, lower), np.where(sense > 0, lower, upper)],
                                  axis=1), np.repeat(u_cap[:, None], 2 * d, axis=1)], axis=1)
     omega_nom = np.zeros((n, k))
-    omega_nom[:, 0] = p.k_theta * (zeta * cap - theta)
+    omega_nom[:, 0] = p.k_theta * (sense * zeta * cap - theta)
     qp = assemble(p, c, h, gh, None, zeta, weights(p, obs, risk), obs.mask, None, obs.other_static, obs.other_u,
                   n_extra=4 + 2 * d,
                   omega_nom=omega_nom, q_scale=obs.radius**2, extra=(A, b))

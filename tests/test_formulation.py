@@ -68,10 +68,57 @@ def test_scale_free_metres_match_authors_units():
 
 
 def test_rotation_state_stays_bounded():
-    traj = simulate(builtin("circle-swap", 8).perturbed(2), Controller("adaptive"), steps=400)
+    """Among agents only (no obstacles) every agent turns the common sense: 0 ≤ θ ≤ θ_esc; beside walls the
+    obstacle-side sense may make θ negative in 2D, still |θ| ≤ θ_esc."""
     p = preset("roundabout")
+    traj = simulate(builtin("circle-swap", 8).perturbed(2), Controller("adaptive"), steps=400)
     assert traj.theta is not None
     assert traj.theta.min() >= -1e-9 and traj.theta.max() <= p.escape_angle + 1e-9
+    sc = builtin("gap", 3, 2)
+    traj = simulate(sc, Controller("adaptive", p.replace(**sc.params)), steps=400)
+    assert np.abs(traj.theta).max() <= p.escape_angle + 1e-9
+
+
+def _crossing_heights(traj) -> np.ndarray:
+    """y of each agent where its path crosses x = 0 (the wall of the gap scenarios), NaN if it never does."""
+    x = traj.x
+    out = np.full(x.shape[1], np.nan)
+    for i in range(x.shape[1]):
+        k = np.nonzero(np.diff(np.sign(x[:, i, 0])) != 0)[0]
+        if len(k):
+            out[i] = x[k[0], i, 1]
+    return out
+
+
+@settings(max_examples=8, deadline=None)
+@given(x0=st.floats(-6.0, -2.5), y0=st.floats(2.5, 9.0), gy=st.floats(-0.5, 0.5), side=st.sampled_from([-1, 1]),
+       scale=st.sampled_from([0.1, 1.0, 3.0]))
+def test_alone_beside_a_wall_it_goes_through_the_gap(x0, y0, gy, side, scale):
+    """One agent whose straight line to the goal ends on a wall beside a one-agent gap: plain CLF-CBF stops at the
+    gap's edge disc (a convex corner, the goal straight behind it); both resolution methods turn the goal to the
+    side away from the wall and pass through the gap, either side, at any scale."""
+    from deadlock_cbf.classes import PARAMS, WALL_R, wall
+
+    half = 1.3 + WALL_R
+    ox = np.concatenate([wall([0.0, half], [0.0, 40.0]), wall([0.0, -half], [0.0, -40.0])])
+    sc = Scenario(name="wall", starts=np.array([[x0, side * y0]]), goals=np.array([[6.0, gy]]), radii=np.ones(1),
+                  obstacles_x=ox, obstacles_r=np.full(len(ox), WALL_R), steps=1500, params=dict(PARAMS))
+    sc = sc.scaled(scale)
+    for method in RESOLVING:
+        traj, m = _run(sc, method, **sc.params)
+        assert m["all_reached"] and m["collisions"] == 0 and m["fallbacks"] == 0, (method, m["final_distance"])
+        assert abs(_crossing_heights(traj)[0]) < 0.3 * scale + 1e-9, method
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_head_on_through_a_one_agent_gap(seed):
+    """Two agents from both sides of a one-agent gap (the issue's case where `adaptive` deadlocked): both
+    resolution methods bring both through the gap itself (not round the wall's end), safely, without fallbacks."""
+    sc = builtin("gap", 2, seed)
+    for method in RESOLVING:
+        traj, m = _run(sc, method, steps=1200, **sc.params)
+        assert m["all_reached"] and m["collisions"] == 0 and m["fallbacks"] == 0, (method, m["final_distance"])
+        assert np.all(np.abs(_crossing_heights(traj)) < 0.3), method
 
 
 def _random_scenario(seed: int, n: int, n_obs: int) -> Scenario:

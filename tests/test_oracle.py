@@ -19,6 +19,12 @@ def _setup(seed: int, n: int, d: int, formulation: str, variant: int, method: st
     x, g, r, Q, u = random_world(rng, n, d)
     r = r * rng.uniform(0.8, 1.2, n)  # unequal radii
     obstacles = (np.array([[0.0] * (d - 1) + [9.0]]), np.array([1.5])) if variant % 2 else (None, None)
+    if variant % 6 == 5:  # stalled agents beside a wall of discs: the obstacle-side turning sense (roundabout)
+        u = u * rng.choice([0.0, 1e-3, 0.3], n)[:, None]
+        ends = rng.uniform(-9, 9, (2, d))
+        wall = ends[0] + np.linspace(0.0, 1.0, 24)[:, None] * (ends[1] - ends[0])
+        keep = np.all(np.linalg.norm(wall[:, None] - x[None], axis=2) > r + 0.6 + 0.05, axis=1)
+        obstacles = (wall[keep], np.full(int(keep.sum()), 0.6))
     fixed: dict = {}
     if variant % 3 == 0:
         fixed["u_max"] = float(rng.uniform(2.0, 5.0))

@@ -18,6 +18,14 @@ the evidence):
   bursts of several times the nominal speed when the CLF gradient is nearly tangent to an active CBF;
 * wedge escape: θ_cap = θ_max + s_i(θ_esc − θ_max), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
   away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam;
+* obstacles only where stalled: the proximity that switches the resolution on is w_i = max(max_{j agent} w_j,
+  s_i · max_{j obstacle} w_j) — beside a wall an agent that moves slides towards its goal as plain CLF-CBF does
+  (turning its goal along the wall drove agents away from gaps), and it turns only where it stalls;
+* turning sense (2D): θ is signed and σ_i θ ∈ [0, θ_cap] for a sense σ_i = ±1 — the common sense +1 among agents
+  (the roundabout); where the stalled obstacles lead (s_i max_obstacle w_j > max_agent w_j), the side that turns the
+  goal away from the obstacles' weighted centroid x̄_obs, σ_i = sign((g − x) × (x̄_obs − x)) — round a convex
+  corner into a gap rather than along the wall; an open rotation keeps its sign unless that side is clear
+  (|sin ∠(g − x, x̄_obs − x)| > SIDE_SWITCH).  In 3D the common sense about n_i;
 * risk, scale-free and N-free (the worst neighbour, not the mean):
       R_i = max_j −(ḣ_ij + α h_ij) / (r_i + r_j)²,  ḣ_ij = ∇h_ijᵀ(ū_i − ū_j),
   with ū the broadcast velocity low-pass filtered with time constant τ (less chatter, mechanism 3);
@@ -97,13 +105,14 @@ class RoundaboutGains(NamedTuple):
 def _neighbors(g, obs, i, hs, grads, centroid):
     """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,).
 
-    Returns (R_i = max_j −(ḣ_ij + α h_ij)/(r_i + r_j)², number sensed, max_j w_j, Σ_j w_j) with the proximity
-    weight w_j = exp(−max(h_ij/(r_i + r_j)², 0)).
+    Returns (R_i = max_j −(ḣ_ij + α h_ij)/(r_i + r_j)², number sensed, max_j w_j over agents, Σ_j w_j, max_j w_j over
+    obstacles) with the proximity weight w_j = exp(−max(h_ij/(r_i + r_j)², 0)).
     """
     xi, ri = obs.x[i], obs.radius[i]
     worst = -np.inf
     count = 0
-    wmax = 0.0
+    w_agents = 0.0
+    w_obstacles = 0.0
     wsum = 0.0
     centroid[:] = 0.0
     for j in range(obs.other_x.shape[1]):
@@ -115,11 +124,52 @@ def _neighbors(g, obs, i, hs, grads, centroid):
         hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j])
         worst = max(worst, risk_term(hdot, hs[j], g.alpha) / (rsum * rsum))
         w = np.exp(-max(hs[j] / (rsum * rsum), 0.0))
-        wmax = max(wmax, w)
+        if obs.other_static[i, j]:
+            w_obstacles = max(w_obstacles, w)
+        else:
+            w_agents = max(w_agents, w)
         wsum += w
         for a in range(xi.shape[0]):
             centroid[a] += w * obs.other_x[i, j, a]
-    return worst, count, wmax, wsum
+    return worst, count, w_agents, wsum, w_obstacles
+
+
+#: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
+CLOSED = 1e-3
+#: an open rotation switches to the obstacles' side only when |sin ∠(g − x, x̄_obs − x)| exceeds this (hysteresis)
+SIDE_SWITCH = 0.2
+
+
+@njit(cache=True, inline="always")
+def _obstacle_side(g, obs, i, hs):
+    """(σ, |sin φ|) in 2D: σ = +1 or −1, the turning sense that turns agent i's goal away from the proximity-weighted
+    centroid x̄_obs of the obstacles it senses (σ = sign((g − x) × (x̄_obs − x))), and φ the angle between the goal
+    direction and the direction of x̄_obs (|sin φ| small: the goal lies straight behind the obstacles)."""
+    xi, gi, ri = obs.x[i], obs.goal[i], obs.radius[i]
+    cx, cy = 0.0, 0.0
+    for j in range(obs.other_x.shape[1]):
+        if obs.mask[i, j] and obs.other_static[i, j]:
+            rsum = ri + obs.other_radius[i, j] + g.margin
+            w = np.exp(-max(hs[j] / (rsum * rsum), 0.0))
+            cx += w * (obs.other_x[i, j, 0] - xi[0])
+            cy += w * (obs.other_x[i, j, 1] - xi[1])
+    ex, ey = gi[0] - xi[0], gi[1] - xi[1]
+    cross = ex * cy - ey * cx
+    norm = np.sqrt((ex * ex + ey * ey) * (cx * cx + cy * cy))
+    return (1.0 if cross >= 0.0 else -1.0), (abs(cross) / norm if norm > 0.0 else 0.0)
+
+
+@njit(cache=True, inline="always")
+def _sense(g, obs, i, hs, theta, obstacles_lead):
+    """The turning sense σ_i ∈ {+1, −1} (2D): the sign of an open rotation is kept; where obstacles lead the
+    proximity, the side away from them (a held sense switches only when that side is clear, |sin φ| > SIDE_SWITCH);
+    otherwise the common sense +1 of the roundabout."""
+    sense = -1.0 if theta < -CLOSED else 1.0
+    if obstacles_lead:
+        side, strength = _obstacle_side(g, obs, i, hs)
+        if strength > SIDE_SWITCH or abs(theta) <= CLOSED:
+            sense = side
+    return sense
 
 
 @njit(cache=True)
@@ -143,9 +193,16 @@ def rows(g, obs, i, qp):
     o += d * (k + 7)
     dvq, Qi = buf[o:o + k], buf[o + k:o + k + d * d].reshape((d, d))
     xi, gi, ri = obs.x[i], obs.goal[i], obs.radius[i]
-    R, count, wmax, wsum = _neighbors(g, obs, i, hs, grads, centroid)
+    R, count, w_agents, wsum, w_obstacles = _neighbors(g, obs, i, hs, grads, centroid)
     dist2 = goal_clf(xi, gi)
     gate = 1.0 - np.exp(-dist2 / (g.goal_gate * ri) ** 2)
+    speed = 0.0
+    for c in range(d):
+        speed += obs.u_last[i, c] ** 2
+    speed = np.sqrt(speed)
+    stall = np.exp(-(speed / (g.stall_speed * g.gamma * ri)) ** 2) * gate
+    # obstacles weigh in only where the agent stalls: beside a wall it slides towards its goal without the rotation
+    wmax = max(w_agents, w_obstacles * stall)
     if g.method == 2:
         zeta = (indicator(R, g.c, g.steepness) if count > 0 else 0.0) * wmax ** (1.0 / g.activation_range) * gate
     elif g.method == 1:
@@ -154,7 +211,13 @@ def rows(g, obs, i, qp):
         zeta = 0.0
     for c in range(d):
         ctr[c] = centroid[c] / wsum if wsum > 0 else xi[c]
-    theta = min(max(rotation_angle(obs.Q[i]), 0.0), g.escape_angle)
+    if d == 2:  # a signed angle: σθ ∈ [0, θ_cap] with the sense σ_i
+        theta = min(max(rotation_angle(obs.Q[i]), -g.escape_angle), g.escape_angle)
+        sense = _sense(g, obs, i, hs, theta, w_obstacles * stall > w_agents)
+    else:  # 3D: the common sense about the axis n_i
+        theta = min(max(rotation_angle(obs.Q[i]), 0.0), g.escape_angle)
+        sense = 1.0
+    st = sense * theta
     axis = qp.axis[i]
     if d == 3:
         turn_axis(xi, gi, axis)
@@ -179,18 +242,18 @@ def rows(g, obs, i, qp):
     r = 1 + 2 * K
     if g.u_max > 0.0:
         r = box_rows(A, b, present, r, 0, d, g.u_max, g.u_max)
-    # the rotation state: |ω| ≤ ω_max and the CBF keeping 0 ≤ θ ≤ θ_cap (ω ≤ κ(θ_cap − θ), −ω ≤ κθ)
-    speed = 0.0
-    for c in range(d):
-        speed += obs.u_last[i, c] ** 2
-    speed = np.sqrt(speed)
-    stall = np.exp(-(speed / (g.stall_speed * g.gamma * ri)) ** 2) * gate
+    # the rotation state: |ω| ≤ ω_max and the CBF keeping 0 ≤ σθ ≤ θ_cap (σω ≤ κ(θ_cap − σθ), −σω ≤ κσθ)
     cap = g.theta_max + stall * (g.escape_angle - g.theta_max)
     r = box_rows(A, b, present, r, d, 1, g.omega_max, g.omega_max)
-    r = box_rows(A, b, present, r, d, 1, max(g.kappa_theta * (cap - theta), -g.omega_max), g.kappa_theta * theta)
+    upper = max(g.kappa_theta * (cap - st), -g.omega_max)
+    lower = max(g.kappa_theta * st, -g.omega_max)
+    if sense > 0:
+        r = box_rows(A, b, present, r, d, 1, upper, lower)
+    else:
+        r = box_rows(A, b, present, r, d, 1, lower, upper)
     u_cap = g.speed_factor * g.gamma * max(np.sqrt(dist2), ri)
     box_rows(A, b, present, r, 0, d, u_cap, u_cap)
-    cost(qp.H[i], qp.f[i], d, k, g.p, g.q * ri * ri, g.k_theta * (zeta * cap - theta))
+    cost(qp.H[i], qp.f[i], d, k, g.p, g.q * ri * ri, g.k_theta * (sense * zeta * cap - theta))
     if g.track:
         track_clf(A[0], b[0], qp.H[i], qp.f[i], d + k)
         present[0] = False
@@ -218,7 +281,7 @@ def _rotate(Q, omega, axis, dt, top, out):
         rate = omega[i, 0]
         if Q.shape[1] == 3:
             rate = omega[i, 0] * axis[i, 0] + omega[i, 1] * axis[i, 1] + omega[i, 2] * axis[i, 2]
-        theta = min(max(rotation_angle(Q[i]) + dt * rate, 0.0), top)
+        theta = min(max(rotation_angle(Q[i]) + dt * rate, -top if Q.shape[1] == 2 else 0.0), top)
         axis_rotation(theta, axis[i], out[i])
 
 
