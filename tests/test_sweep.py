@@ -256,3 +256,27 @@ def test_a_failing_task_does_not_stop_the_sweep_and_is_retried_on_rerun(tmp_path
     monkeypatch.setattr(tasks_mod, "result_row", real)
     assert main(argv) == 0
     assert "1 of 3 tasks to run (2 done before)" in capsys.readouterr().err
+
+
+def test_results_of_other_code_are_rerun_not_mixed_in(tmp_path, monkeypatch):
+    """A sweep folder resumed after the package's sources changed reruns every task (a row carries the hash of the
+    code that wrote it); a worker running other code than the driver is named, not taken for a finished task."""
+    import deadlock_cbf.sweep.engine as engine_mod
+    from deadlock_cbf.sweep.engine import pending
+    from deadlock_cbf.sweep.tasks import code_fingerprint
+
+    spec = {"scenarios": [{"builtin": "circle-swap", "agents": 3}], "methods": ["adaptive"], "seeds": [1, 2],
+            "steps": 40, "batch": 2}
+    sweep = parse_sweep(spec)
+    out = tmp_path / "o"
+    rows = run_sweep(sweep, out, progress=False)
+    code = code_fingerprint()
+    assert len(code) == 16 and all(r["code"] == code for r in rows)
+    assert pending(out, sweep.tasks) == []
+    monkeypatch.setattr(engine_mod, "code_fingerprint", lambda: "0123456789abcdef")  # the driver's code changed
+    assert pending(out, sweep.tasks) == list(sweep.tasks)
+    with pytest.raises(SweepError, match=f"run by other deadlock-cbf code \\(sources {code}, this driver's "
+                                         "0123456789abcdef\\); install the same version on every worker"):
+        run_sweep(sweep, out, progress=False)  # the in-process worker still writes with the real sources' hash
+    monkeypatch.undo()
+    assert pending(out, sweep.tasks) == []

@@ -9,6 +9,8 @@ The sweep folder::
     DIR/results.csv            every task's row;  DIR/summary.csv (.parquet), summary.md, plots/*.png
 
 A killed sweep (Ctrl-C, a lost worker, a power cut) loses only the tasks that were running: rerun the same command.
+A result is finished only for the code that wrote it: each row carries a hash of the package's sources
+(:func:`~deadlock_cbf.sweep.tasks.code_fingerprint`), and a rerun with other code runs the task again.
 A task that raises is reported (:class:`SweepTaskErrors`, after every other task has run) and not kept, so a rerun
 tries it again.
 """
@@ -25,7 +27,7 @@ from typing import Any
 
 from ..outputs import MARKER
 from .spec import Sweep, SweepError, Task
-from .tasks import RESULT_VERSION, build_scenario, run_tasks, write_atomic
+from .tasks import RESULT_VERSION, build_scenario, code_fingerprint, run_tasks, write_atomic
 
 __all__ = ["run_sweep", "pending", "batches", "open_folder", "load_rows", "warm_up", "SweepTaskErrors"]
 
@@ -45,8 +47,9 @@ def open_folder(out: Path, sweep: Sweep) -> None:
 
 
 def load_rows(out: Path, tasks: Sequence[Task]) -> dict[str, dict[str, Any]]:
-    """The finished tasks' rows by id (a result of another result version counts as not finished)."""
-    rows = {}
+    """The finished tasks' rows by id (a result of another result version, or written by other code — another
+    :func:`code_fingerprint` — counts as not finished)."""
+    rows, code = {}, code_fingerprint()
     for t in tasks:
         p = out / "tasks" / f"{t.id}.json"
         if p.is_file():
@@ -54,7 +57,7 @@ def load_rows(out: Path, tasks: Sequence[Task]) -> dict[str, dict[str, Any]]:
                 row = json.loads(p.read_text())
             except (OSError, ValueError):
                 continue  # unreadable: run it again (results are written atomically, so this is foreign damage)
-            if row.get("version") == RESULT_VERSION:
+            if row.get("version") == RESULT_VERSION and row.get("code") == code:
                 rows[t.id] = row
     return rows
 
@@ -153,9 +156,22 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Executor | None = None, j
             [rows[t.id] for t in sweep.tasks if t.id in rows], failed)
     missing = [t.id for t in sweep.tasks if t.id not in rows]
     if missing:
+        other = _code_of(out / "tasks" / f"{missing[0]}.json")
+        if other is not None and other != code_fingerprint():
+            raise SweepError(f"task {missing[0]} was run by other deadlock-cbf code (sources {other}, this driver's "
+                             f"{code_fingerprint()}); install the same version on every worker and rerun")
         raise SweepError(f"{len(missing)} task(s) left no result in {str(out / 'tasks')!r} (e.g. {missing[0]}); "
                          f"is the folder shared with every worker?")
     return [rows[t.id] for t in sweep.tasks]
+
+
+def _code_of(path: Path) -> str | None:
+    """The code fingerprint a result file names (None: no readable result there)."""
+    try:
+        code = json.loads(path.read_text()).get("code")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return str(code) if code is not None else None
 
 
 class SweepTaskErrors(SweepError):

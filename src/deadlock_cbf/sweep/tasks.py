@@ -9,6 +9,8 @@ the driver.  A file present is a finished task; a half-written one never exists 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
 import json
 import os
 import tempfile
@@ -20,10 +22,23 @@ import numpy as np
 
 from .spec import DENSITY_CLASSES, Task
 
-__all__ = ["build_scenario", "run_tasks", "result_row", "write_atomic"]
+__all__ = ["build_scenario", "run_tasks", "result_row", "write_atomic", "code_fingerprint"]
 
 #: bumped when a result row changes meaning (a rerun of an older sweep folder refuses to mix the two)
 RESULT_VERSION = 1
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """A hash of this installation's deadlock_cbf sources (every ``.py`` file of the package, path and bytes).
+
+    Each result row carries it, and a rerun counts a row of other code as unfinished: a sweep folder resumed after
+    the controllers changed reruns every task instead of mixing the old code's results with the new one's."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
 
 
 def build_scenario(entry: Mapping[str, Any], seed: int | None, base: str | Path = ".") -> Any:
@@ -112,7 +127,7 @@ def result_row(task: Task, traj: Any) -> dict[str, Any]:
     zz = [z for z in m["smoothness"]["zigzag_share"] if z is not None]
     n = traj.scenario.n_agents
     return {
-        "version": RESULT_VERSION, "id": task.id, "label": task.label, "scenario": dict(task.scenario),
+        "version": RESULT_VERSION, "code": code_fingerprint(), "id": task.id, "label": task.label, "scenario": dict(task.scenario),
         "agents": n, "method": task.method, "preset": task.preset, "variant": task.variant,
         "params": dict(task.params), "seed": task.seed, "trial": task.trial, "budget": task.steps,
         "outcome": m["outcome"], "reached": m["all_reached"], "reached_share": len(done) / n,
