@@ -61,7 +61,7 @@ def row_of(r: dict) -> dict:
             "time": r["time_s"], "path_ratio": r["path_ratio"], "fallbacks": r["fallbacks"],
             "zeta_switches": r["zeta_switches"], "zeta_high_s": r["zeta_high_s"], "steps": r["steps"],
             "budget": r["budget"], "zigzag": r["zigzag"], "free_flight": r["free_flight_s"],
-            "us_per_agent_step": r["us_per_agent_step"]}
+            "us_per_agent_step": r["us_per_agent_step"], "wall_s": r["wall_s"]}
 
 
 def aggregate(rows: list[dict]) -> dict:
@@ -109,8 +109,38 @@ def efficiency(rows: list[dict]) -> list[dict]:
     return out
 
 
-def markdown(table: dict, eff: list[dict], wall: float) -> str:
-    lines = ["| case | formulation | method | success | collisions | min sep. | time to goal (max / median, s) | "
+def _cell(v: dict | None, orca: dict | None = None) -> str:
+    """"k/n, median s" of one method on one case (× ORCA's median where both have one; overlaps for ORCA)."""
+    if v is None:
+        return "–"
+    s = f"{v['success']}/{v['trials']}"
+    if v["time_median_s"] is not None:
+        s += f", {v['time_median_s']:.1f} s"
+        if orca is not None and orca["time_median_s"] is not None and orca is not v:
+            s += f" ({v['time_median_s'] / orca['time_median_s']:.1f}×)"
+    if v["collisions"]:
+        s += f", {v['collisions']} overlapping pairs (deepest {-v['min_separation']:.2f})"
+    return s
+
+
+def side_by_side(table: dict) -> list[str]:
+    """One row per case: the default formulation's three methods, its `track` variant and ORCA — instances with
+    every agent home, the median of the slowest agent's time to goal, and its ratio to ORCA's median."""
+    cases = dict.fromkeys(k.split(" | ")[0] for k in table)
+    lines = ["| case | adaptive | deadlock-resolution | clf-cbf | adaptive, `clf_mode: track` | ORCA |",
+             "|---|---|---|---|---|---|"]
+    for c in cases:
+        orca = table.get(f"{c} | peer | orca")
+        cells = [_cell(table.get(f"{c} | roundabout | {m}"), orca) for m in reversed(METHODS)]
+        lines.append(f"| {c} | " + " | ".join([*cells, _cell(table.get(f"{c} | roundabout track | adaptive"), orca),
+                                                _cell(orca)]) + " |")
+    return lines
+
+
+def markdown(table: dict, eff: list[dict], rows: list[dict], wall: float) -> str:
+    lines = ["Side by side (instances with every agent home, median time to goal of the slowest agent, × ORCA's):",
+             "", *side_by_side(table), "", "Every case, formulation and method:", "",
+             "| case | formulation | method | success | collisions | min sep. | time to goal (max / median, s) | "
              "path ratio | fallbacks | ζ switches | time ζ>½ (s) | zig-zag | vs free flight | µs/agent-step |",
              "|---" * 14 + "|"]
     for key, v in table.items():
@@ -129,7 +159,8 @@ def markdown(table: dict, eff: list[dict], wall: float) -> str:
         f = lambda v: "fails" if v is None else f"{v:.3f}"  # noqa: E731
         lines.append(f"| {e['case']} | {e['seed']} | {e['clf_cbf_s']:.2f} | {f(e['adaptive'])} | "
                      f"{f(e['deadlock-resolution'])} |")
-    lines += ["", f"Wall time of the whole evidence run: {wall:.0f} s."]
+    lines += ["", f"Simulation time summed over the runs: {sum(r['wall_s'] for r in rows):.0f} s (this invocation: "
+              f"{wall:.0f} s of wall time; runs already in the sweep folder are reused)."]
     return "\n".join(lines) + "\n"
 
 
@@ -153,8 +184,8 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "evidence.json").write_text(json.dumps({"rows": rows, "table": table, "efficiency": eff}, indent=1) + "\n")
-    (out / "evidence.md").write_text(markdown(table, eff, wall))
-    print(markdown(table, eff, wall))
+    (out / "evidence.md").write_text(markdown(table, eff, rows, wall))
+    print(markdown(table, eff, rows, wall))
     print(f"evidence: {len(rows)} runs in {wall:.0f} s", file=sys.stderr)
 
 
