@@ -181,15 +181,23 @@ def roundabout_risk(p, obs):
     return term.max(axis=1, initial=-np.inf), h / rs2, h, gh
 
 
+def waiting(p: Params, x, goal, radius, u):
+    """s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_g r_i)²))."""
+    gate = 1.0 - np.exp(-np.sum((x - goal) ** 2, axis=1) / (p.goal_gate * radius) ** 2)
+    return np.exp(-((np.linalg.norm(u, axis=1) / (p.stall_speed * p.gamma * radius)) ** 2)) * gate
+
+
 def roundabout_build(p: Params, method: str, obs):
     n, d = obs.x.shape
     risk, h_scaled, h, gh = roundabout_risk(p, obs)
     sensed = obs.mask.any(axis=1)
     gate = 1.0 - np.exp(-np.sum((obs.x - obs.goal) ** 2, axis=1) / (p.goal_gate * obs.radius) ** 2)
     w = np.where(obs.mask, np.exp(-np.maximum(h_scaled, 0.0)), 0.0)
+    static = obs.other_static & obs.mask
+    # give way: a waiting neighbour close by reopens the gate of an agent at its goal
+    gate = np.maximum(gate, np.where(static, 0.0, w * obs.waiting_array()).max(axis=1, initial=0.0))
     speed = np.linalg.norm(obs.u_last, axis=1)
     stall = np.exp(-((speed / (p.stall_speed * p.gamma * obs.radius)) ** 2)) * gate
-    static = obs.other_static & obs.mask
     w_agents = np.where(static, 0.0, w).max(axis=1, initial=0.0)
     w_obstacles = np.where(static, w, 0.0).max(axis=1, initial=0.0)
     wmax = np.maximum(w_agents, w_obstacles * stall)  # obstacles count only where the agent stalls

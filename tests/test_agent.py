@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import random_params
-from deadlock_cbf import Controller, InvalidInputError, Params, builtin, simulate
+from deadlock_cbf import Controller, InvalidInputError, Params, builtin, preset, simulate
 from deadlock_cbf.agent import Agent, Broadcast
 
 
@@ -61,3 +61,27 @@ def test_pressed_broadcast_is_a_moving_obstacle():
     np.testing.assert_allclose(u, ref.u[0], atol=1e-9)
     assert u[0] < -1.0
     assert not agent.broadcast([0.0, 0.0]).pressed
+
+
+def test_waiting_travels_from_one_robot_to_the_next():
+    """A robot broadcasts ``waiting`` (stalled away from its goal: ≈ 1 at rest far from it, 0 at it, 0 for the
+    paper's formulation); its neighbour at its goal then gives way as the batch path does with the same value."""
+    from deadlock_cbf.sensing import observe
+
+    p = Params(alpha=0.7, gamma=1.3, goal_gate=1.7, stall_speed=0.12)
+    ctl = Controller("deadlock-resolution", p)
+    stuck = Agent(ctl, goal=[-20.0, 0.0], radius=1.0)
+    home = Agent(ctl, goal=[0.0, 0.0], radius=0.8)
+    b = stuck.broadcast([1.85, 0.0])
+    assert b.waiting == pytest.approx(float(ctl.waiting(np.array([[1.85, 0.0]]), np.array([[-20.0, 0.0]]),
+                                                        np.ones(1), np.zeros((1, 2)))[0]), rel=1e-12)
+    assert b.waiting > 0.99 and home.broadcast([0.0, 0.0]).waiting == 0.0
+    assert Agent(Controller("adaptive", preset("paper")), goal=[-20.0, 0.0], radius=1.0).broadcast(
+        [1.85, 0.0]).waiting == 0.0
+    cmd = home.step([0.0, 0.0], neighbors=[b], dt=0.05)
+    x = np.array([[0.0, 0.0], [1.85, 0.0]])
+    ref = ctl.command_batch(observe(x, np.array([[0.0, 0.0], [-20.0, 0.0]]), np.array([0.8, 1.0]),
+                                    np.broadcast_to(np.eye(2), (2, 2, 2)).copy(), np.zeros((2, 2)),
+                                    waiting=np.array([0.0, b.waiting])))
+    assert cmd.zeta == pytest.approx(ref.zeta[0], rel=1e-12) and cmd.zeta > 0.5
+    np.testing.assert_allclose(cmd.omega, ref.omega[0], atol=1e-12)

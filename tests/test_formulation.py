@@ -176,3 +176,34 @@ def test_obstacle_swap_with_single_integrators():
     for method in RESOLVING:
         _, m = _run(sc, method)
         assert m["all_reached"] and m["collisions"] == 0
+
+
+@given(seed=st.integers(0, 10**6), scale=st.sampled_from([0.1, 1.0, 3.0]), gap=st.floats(0.0, 0.3))
+def test_an_agent_at_its_goal_gives_way_to_a_waiting_neighbour(seed, scale, gap):
+    """Agent 0 sits at its goal next to agent 1, stalled far from its own: 1 broadcasts waiting s_1 = its stall
+    factor, and 0's gate reopens to w_01 · s_1 — always-on resolution gets ζ_0 = w_01 · max(gate_0, w_01 s_1) and
+    0 turns its goal (ω_0 > 0); without the broadcast 0 holds its place (ζ_0 = 0, ω_0 = 0)."""
+    from conftest import random_params
+    from deadlock_cbf.sensing import observe
+
+    rng = np.random.default_rng(seed)
+    p = random_params(rng, "roundabout")
+    r = scale * rng.uniform(0.5, 1.5, 2)
+    e = rng.normal(size=2)
+    e /= np.linalg.norm(e)
+    x0 = scale * rng.normal(size=2)
+    rsum = r.sum() + p.margin  # the margin is a length added to every radius sum
+    x = np.array([x0, x0 + e * rsum * (1.0 + gap)])
+    g = np.array([x0, x0 - 12.0 * rsum * e])  # 1's goal lies behind 0
+    Q, u = np.stack([np.eye(2)] * 2), np.zeros((2, 2))
+    ctl = Controller("deadlock-resolution", p)
+    s = ctl.waiting(x, g, r, u)
+    assert s[0] == 0.0 and s[1] == pytest.approx(1.0, abs=1e-3)
+    h = float(np.sum((x[0] - x[1]) ** 2) - rsum ** 2)
+    w = np.exp(-max(h / rsum ** 2, 0.0))
+    held, giving = ctl.command_batch(observe(x, g, r, Q, u)), ctl.command_batch(observe(x, g, r, Q, u, waiting=s))
+    assert held.zeta[0] == 0.0 and held.omega[0, 0] == 0.0
+    assert giving.zeta[0] == pytest.approx(w * w * s[1], rel=1e-9)
+    assert giving.omega[0, 0] > 0.0
+    adaptive = Controller("adaptive", p).command_batch(observe(x, g, r, Q, u, waiting=s))
+    assert adaptive.zeta[0] > 0.0

@@ -25,6 +25,9 @@ def _setup(seed: int, n: int, d: int, formulation: str, variant: int, method: st
         wall = ends[0] + np.linspace(0.0, 1.0, 24)[:, None] * (ends[1] - ends[0])
         keep = np.all(np.linalg.norm(wall[:, None] - x[None], axis=2) > r + 0.6 + 0.05, axis=1)
         obstacles = (wall[keep], np.full(int(keep.sum()), 0.6))
+    if variant % 8 == 6:  # some agents at their goals beside waiting neighbours: give way (roundabout)
+        at = rng.uniform(size=n) < 0.5
+        g = np.where(at[:, None], x + rng.normal(0.0, 0.05, (n, d)) * r[:, None], g)
     fixed: dict = {}
     if variant % 3 == 0:
         fixed["u_max"] = float(rng.uniform(2.0, 5.0))
@@ -36,9 +39,10 @@ def _setup(seed: int, n: int, d: int, formulation: str, variant: int, method: st
         fixed["rotation_center"] = list(rng.uniform(-2, 2, d))
     p = random_params(rng, formulation, **fixed)
     ctl = Controller(method, p)
-    obs = observe(x, g, r, Q, u, *obstacles)
+    waiting = rng.uniform(0.0, 1.0, n) * (rng.uniform(size=n) < 0.7) if variant % 2 == 0 else None
+    obs = observe(x, g, r, Q, u, *obstacles, waiting=waiting)
     if p.responsibility == "risk":
-        obs = observe(x, g, r, Q, u, *obstacles, risk=ctl.risk(obs))
+        obs = observe(x, g, r, Q, u, *obstacles, risk=ctl.risk(obs), waiting=waiting)
     return ctl, obs
 
 
@@ -87,6 +91,7 @@ def test_one_robot_path_equals_batch(formulation, seed, n, d, variant):
                         neighbor_x=obs.other_x[i, sl], neighbor_radius=obs.other_radius[i, sl],
                         neighbor_u=obs.other_u[i, sl],
                         neighbor_risk=obs.other_risk[i, sl] if ctl.params.responsibility == "risk" else None,
+                        neighbor_waiting=obs.waiting_array()[i, sl] if kn and variant % 2 == 0 else None,
                         obstacle_x=obs.other_x[i, so] if ko else None,
                         obstacle_radius=obs.other_radius[i, so] if ko else None)
         cmd = ctl.command(o)
@@ -99,9 +104,26 @@ def test_stacked_observations_equal_world_observation():
     """ObservationBatch.from_observations (robots' own observations stacked) gives the simulator's commands."""
     rng = np.random.default_rng(4)
     x, g, r, Q, u = random_world(rng, 5, 2)
+    g[:2] = x[:2]  # two agents at their goals, beside waiting neighbours
+    wait = rng.uniform(0.2, 1.0, 5)
     ctl = Controller("adaptive", random_params(rng, "roundabout"))
-    world = ctl.command_batch(observe(x, g, r, Q, u))
+    world = ctl.command_batch(observe(x, g, r, Q, u, waiting=wait))
     obs = [Observation(x=x[i], goal=g[i], radius=r[i], Q=Q[i], u_last=u[i], neighbor_x=np.delete(x, i, 0),
-                       neighbor_radius=np.delete(r, i), neighbor_u=np.delete(u, i, 0)) for i in range(5)]
+                       neighbor_radius=np.delete(r, i), neighbor_u=np.delete(u, i, 0),
+                       neighbor_waiting=np.delete(wait, i)) for i in range(5)]
     stacked = ctl.command_batch(ObservationBatch.from_observations(obs))
     np.testing.assert_allclose(stacked.u, world.u, atol=1e-12)
+
+
+@given(seed=st.integers(0, 10**6), n=st.integers(1, 9), d=st.sampled_from([2, 3]))
+def test_broadcast_waiting_equals_oracle(seed, n, d):
+    """What each agent broadcasts as ``waiting``: the stall factor s_i of its broadcast velocity and goal gate."""
+    rng = np.random.default_rng(seed)
+    x, g, r, _, u = random_world(rng, n, d)
+    u = u * rng.choice([0.0, 1e-2, 0.3, 1.0], n)[:, None]
+    g = np.where((rng.uniform(size=n) < 0.3)[:, None], x, g)
+    p = random_params(rng, "roundabout")
+    got = Controller("adaptive", p).waiting(x, g, r, u)
+    np.testing.assert_allclose(got, oracle.waiting(p, x, g, r, u), rtol=1e-12, atol=1e-15)
+    assert np.all((got >= 0.0) & (got <= 1.0))
+    assert Controller("adaptive", random_params(rng, "paper")).waiting(x, g, r, u) is None

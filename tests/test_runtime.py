@@ -69,9 +69,11 @@ def test_pose_and_broadcast_round_trip():
     back = wire.decode_pose(wire.encode_pose(pose))
     assert back.t == pytest.approx(3.25) and (back.x, back.y) == (-1.5, 2.25)
     assert back.yaw == pytest.approx(-2.9, abs=1e-12)
-    b = Broadcast(x=np.array([1.25, -3.5]), u=np.array([0.3, -0.7]), risk=-0.42, radius=0.35, pressed=True)
+    b = Broadcast(x=np.array([1.25, -3.5]), u=np.array([0.3, -0.7]), risk=-0.42, radius=0.35, pressed=True,
+                  waiting=0.625)
     t, got = wire.decode_broadcast(wire.encode_broadcast(b, t=7.5))
     assert t == pytest.approx(7.5) and got.pressed and got.risk == -0.42 and got.radius == 0.35
+    assert got.waiting == 0.625
     np.testing.assert_array_equal(got.x, b.x)
     np.testing.assert_array_equal(got.u, b.u)
 

@@ -49,6 +49,9 @@ class Broadcast(NamedTuple):
     #: its last command was a fallback (it could not keep its half of a barrier); ``u`` is then the velocity it
     #: applied, and the receivers take the whole barrier (:func:`~deadlock_cbf.sensing.pressed_neighbours`)
     pressed: bool = False
+    #: how much it is stalled away from its goal, ∈ [0, 1] (:meth:`Controller.waiting`; 0: not waiting, or a
+    #: formulation without the signal); the default formulation's agents at their goals make room for it
+    waiting: float = 0.0
 
 
 class Agent:
@@ -124,6 +127,7 @@ class Agent:
             neighbor_radius=np.array([b.radius for b in nb], dtype=float),
             neighbor_u=np.array([b.u for b in nb], dtype=float).reshape(-1, d),
             neighbor_risk=np.array(risk, dtype=float) if nb and np.all(np.isfinite(risk)) else None,
+            neighbor_waiting=np.array([b.waiting for b in nb], dtype=float) if nb else None,
             obstacle_x=obstacle_x, obstacle_radius=obstacle_radius, obstacle_u=obstacle_u,  # type: ignore[arg-type]
             limit_A=la, limit_b=lb)
 
@@ -160,12 +164,15 @@ class Agent:
 
     def broadcast(self, x: ArrayLike) -> Broadcast:
         """The message for the neighbours: position ``x``, broadcast velocity, risk of the last command, radius,
-        and whether that command was a least-violation fallback (then ``u`` is the velocity it applied)."""
+        whether that command was a least-violation fallback (then ``u`` is the velocity it applied), and how much
+        it waits (stalled at ``x`` away from its goal)."""
         risk = float("nan") if self.last is None else float(self.last.risk)
         pressed = bool(self.last is not None and self.last.fallback and self.controller.formulation.soft_fallback)
         u = self.u_applied if pressed else self.u_broadcast
-        return Broadcast(x=as_array("x", x, self.goal.shape), u=u.copy(), risk=risk, radius=self.radius,
-                         pressed=pressed)
+        x = as_array("x", x, self.goal.shape)
+        wait = self.controller.waiting(x[None], self.goal[None], np.array([self.radius]), self.u_broadcast[None])
+        return Broadcast(x=x, u=u.copy(), risk=risk, radius=self.radius, pressed=pressed,
+                         waiting=0.0 if wait is None else float(wait[0]))
 
 
 def _with_pressed(d: int, pressed: Sequence[Broadcast], obstacle_x: ArrayLike | None,

@@ -135,8 +135,9 @@ class Controller:
             lay = self._layouts.get(shape) or self._layouts.setdefault(shape, self.layout(*shape))
             out, rows = np.empty(lay.n_vars - 1), np.empty((2, lay.n_rows), dtype=np.bool_)
             nrisk = obs.neighbor_risk if obs.neighbor_risk is not None else _NO_RISK
+            nwait = obs.neighbor_waiting if obs.neighbor_waiting is not None else _NO_RISK
             args = (g, obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, nx, obs.neighbor_radius, obs.neighbor_u,
-                    nrisk, ox, obs.obstacle_radius, obs.obstacle_u, la, lb, ACTIVE_TOL, out, rows)
+                    nrisk, nwait, ox, obs.obstacle_radius, obs.obstacle_u, la, lb, ACTIVE_TOL, out, rows)
             entry = self._entry.get(d)
             if entry is None:
                 entry = self._entry[d] = kernel.entry_point(kernel.single, args)
@@ -184,6 +185,12 @@ class Controller:
     def broadcast_velocity(self, previous: Array, u: Array, dt: float) -> Array:
         """The velocity each agent broadcasts after applying ``u`` (the paper: ``u`` itself)."""
         return self.formulation.broadcast_velocity(self._params, previous, u, dt)
+
+    def waiting(self, x: Array, goal: Array, radius: Array, u_broadcast: Array) -> Array | None:
+        """What agents at ``x`` (N, d) with goals (N, d), radii (N,) and broadcast velocities (N, d) broadcast as
+        ``waiting`` (N,) ∈ [0, 1]; None where the formulation has no such signal (it then broadcasts 0)."""
+        fn = self.formulation.waiting
+        return None if fn is None else fn(self._params, x, goal, radius, u_broadcast)
 
     def commands(self, qp: QPBatch, sol: QPSolution) -> CommandBatch:
         """The commands of solved QPs ``qp`` (the fallback where a solution is missing, limits kept)."""

@@ -23,7 +23,7 @@ The fault model changes nothing when every field has its default (tests check it
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -100,9 +100,10 @@ class Channel:
                 raise ScenarioError(f"faults name agent {agent}, but the scenario has {n} agents")
         self.f = faults
         self.rng = np.random.default_rng(faults.seed)
-        self.history: list[tuple[Array, Array, NDArray[np.bool_], Array]] = []  # broadcasts sent, oldest first
+        self.history: list[tuple[Array, Array, NDArray[np.bool_], Array, Array]] = []  # broadcasts, oldest first
         self.received_u = np.zeros((n, d))
         self.received_risk = np.full(n, np.nan)
+        self.received_waiting = np.zeros(n)  #: the senders' broadcast ``waiting``
         self.received_pressed = np.zeros(n, dtype=bool)  #: the senders' "pressed" flags (their last fallback)
         self.received_applied = np.zeros((n, d))  #: the velocities pressed senders applied
         self.age = np.zeros(n, dtype=np.int64)
@@ -122,13 +123,14 @@ class Channel:
         n = self.received_u.shape[0]
         arrived = np.zeros(n, dtype=bool)
         if len(self.history) > self.f.delay:
-            u, risk, pressed, applied = self.history[-1 - self.f.delay]
+            u, risk, pressed, applied, waiting = self.history[-1 - self.f.delay]
             arrived = (self.rng.uniform(size=n) >= self.f.loss) & ~self.dead(step - self.f.delay)
             self.received_u[arrived], self.received_risk[arrived] = u[arrived], risk[arrived]
             self.received_pressed[arrived], self.received_applied[arrived] = pressed[arrived], applied[arrived]
+            self.received_waiting[arrived] = waiting[arrived]
         self.age = np.where(arrived, 0, self.age + 1)
         stale = self.age > self.f.stale_after
-        self.received_u[stale], self.received_pressed[stale] = 0.0, False
+        self.received_u[stale], self.received_pressed[stale], self.received_waiting[stale] = 0.0, False, 0.0
 
     def observe(self, obs: ObservationBatch, agents: NDArray[np.int_], true_u: Array) -> ObservationBatch:
         """Each observation with the faults applied: noisy centres, the margin, received broadcasts, and
@@ -139,6 +141,8 @@ class Channel:
         idx = agents[slot]
         other_u[:, :kn][slot] = np.where(self.uncontrolled[idx, None], true_u[idx], self.received_u[idx])
         other_risk[:, :kn][slot] = self.received_risk[idx]
+        other_waiting = obs.waiting_array().copy()
+        other_waiting[:, :kn][slot] = self.received_waiting[idx]
         static[:, :kn][slot] = self.uncontrolled[idx]
         other_x = obs.other_x
         b = self.f.sensing_noise
@@ -147,8 +151,8 @@ class Channel:
             e = self.rng.normal(size=(n, k, d))
             e *= (b * self.rng.uniform(size=(n, k, 1)) ** (1.0 / d)) / np.linalg.norm(e, axis=-1, keepdims=True)
             other_x = other_x + np.where(obs.mask[..., None], e, 0.0)
-        return ObservationBatch(obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, other_x, obs.other_radius, other_u,
-                                other_risk, static, obs.mask)
+        return replace(obs, other_x=other_x, other_u=other_u, other_risk=other_risk, other_static=static,
+                       other_waiting=other_waiting)
 
     def override(self, u: Array, x: Array, goals: Array, step: int, dt: float) -> Array:
         """The commands actually applied: dead agents stop, non-cooperative agents follow their behaviour."""
@@ -169,11 +173,12 @@ class Channel:
         return u
 
     def send(self, u_broadcast: Array, risk: Array, pressed: NDArray[np.bool_] | None = None,
-             applied: Array | None = None) -> None:
-        """Every agent's broadcast of this step: velocity, risk and (with the velocity it applied) whether its
-        command was a fallback (:func:`~deadlock_cbf.sensing.pressed_neighbours`)."""
+             applied: Array | None = None, waiting: Array | None = None) -> None:
+        """Every agent's broadcast of this step: velocity, risk, (with the velocity it applied) whether its
+        command was a fallback (:func:`~deadlock_cbf.sensing.pressed_neighbours`), and its ``waiting``."""
         n = u_broadcast.shape[0]
         flags = np.zeros(n, dtype=bool) if pressed is None else np.asarray(pressed, dtype=bool).copy()
         applied = np.zeros_like(u_broadcast) if applied is None else np.asarray(applied, dtype=float).copy()
-        self.history.append((u_broadcast.copy(), np.asarray(risk, dtype=float).copy(), flags, applied))
+        wait = np.zeros(n) if waiting is None else np.asarray(waiting, dtype=float).copy()
+        self.history.append((u_broadcast.copy(), np.asarray(risk, dtype=float).copy(), flags, applied, wait))
         del self.history[:-(self.f.delay + 1)]

@@ -37,6 +37,7 @@ class ObsArrays(NamedTuple):
     other_radius: np.ndarray  #: (N, K)
     other_u: np.ndarray  #: (N, K, d)
     other_risk: np.ndarray  #: (N, K), NaN where not broadcast
+    other_waiting: np.ndarray  #: (N, K) broadcast ``waiting`` ∈ [0, 1], 0 where not broadcast and for obstacles
     other_static: np.ndarray  #: (N, K) obstacle slots
     mask: np.ndarray  #: (N, K) sensed slots
     limit_A: np.ndarray  #: (N, L, d) a robot profile's rows on u (L = 0 without one)
@@ -173,12 +174,13 @@ def risks(g: Any, obs: ObsArrays) -> np.ndarray:
 
 
 @njit(cache=True)
-def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, oou, la, lb, tol, out, rows):
+def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, nwait, ox, orad, oou, la, lb, tol, out, rows):
     """One agent's command from its own observation arrays: rows, solve, active rows and the Remark 3 fallback.
 
     u (d,) and ω (k,) go into ``out`` (d + k,), the active and the present rows into ``rows`` (2, m);
-    returns (δ, ζ, R, fallback, status).  ``nrisk`` is empty when no risk was broadcast; ``oou`` (M, d) are the
-    obstacles' velocities (zero when static); ``la`` (L, d), ``lb`` (L,) the robot's limit rows.
+    returns (δ, ζ, R, fallback, status).  ``nrisk`` (``nwait``) is empty when no risk (waiting) was broadcast;
+    ``oou`` (M, d) are the obstacles' velocities (zero when static); ``la`` (L, d), ``lb`` (L,) the robot's limit
+    rows.
     """
     d = x.shape[0]
     kn = nx.shape[0]
@@ -187,7 +189,7 @@ def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, oou, la, 
     flags = np.zeros(2 * k + m + 1, dtype=np.bool_)  # the boolean arrays, carved from one allocation
     static, mask = flags[:k].reshape((1, k)), flags[k:2 * k].reshape((1, k))
     mask[:] = True
-    risk = np.full((1, k), np.nan)
+    risk, wait = np.full((1, k), np.nan), np.zeros((1, k))
     if k == kn:  # neighbours only: the observation's own arrays, no copies
         other_x, other_r, other_u = nx.reshape((1, k, d)), nr.reshape((1, k)), nu.reshape((1, k, d))
     else:
@@ -202,8 +204,11 @@ def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, ox, orad, oou, la, 
     if nrisk.shape[0] == kn:
         for j in range(kn):
             risk[0, j] = nrisk[j]
+    if nwait.shape[0] == kn:
+        for j in range(kn):
+            wait[0, j] = nwait[j]
     obs = ObsArrays(x.reshape((1, d)), goal.reshape((1, d)), np.full(1, radius), Q.reshape((1, d, d)),
-                    u_last.reshape((1, d)), other_x, other_r, other_u, risk, static, mask,
+                    u_last.reshape((1, d)), other_x, other_r, other_u, risk, wait, static, mask,
                     la.reshape((1, la.shape[0], d)), lb.reshape((1, lb.shape[0])))
     f = np.zeros(m * nv + m + 2 * nv + 5)  # the float arrays of the QP, carved from one allocation
     qp = QPArrays(f[:m * nv].reshape((1, m, nv)), f[m * nv:m * (nv + 1)].reshape((1, m)),

@@ -111,6 +111,16 @@ def _check_radius(name: str, r: Array) -> None:
     raise InvalidInputError(f"{name} must be > 0. Got {name}[{idx}] = {float(r[idx])!r}")
 
 
+def _unit(name: str, v: Array) -> Array:
+    """``v`` if every value lies in [0, 1]; else a one-line error naming the first that does not."""
+    bad = ~((v >= 0.0) & (v <= 1.0))
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise InvalidInputError(f"{name} must lie in [0, 1] (a broadcast waiting). Got {name}[{idx}] = "
+                                f"{float(v[idx])!r}")
+    return v
+
+
 @dataclass(frozen=True)
 class Observation:
     """One agent's local observation.
@@ -125,6 +135,8 @@ class Observation:
         neighbor_radius: their radii (K,).
         neighbor_u: their last applied velocities (K, d); zero if not broadcast.
         neighbor_risk: their broadcast risk R_j (K,), needed for ``responsibility="risk"``.
+        neighbor_waiting: their broadcast ``waiting`` ∈ [0, 1] (K,) (how much each is stalled away from its goal;
+            the default formulation gives way to it); zero if not broadcast.
         obstacle_x: sensed static obstacles' centres (M, d).
         obstacle_radius: their radii (M,).
         obstacle_u: their velocities (M, d) [length/s]; zero (static) if not given.  A moving obstacle — a
@@ -143,6 +155,7 @@ class Observation:
     neighbor_radius: Array | None = None
     neighbor_u: Array | None = None
     neighbor_risk: Array | None = None
+    neighbor_waiting: Array | None = None
     obstacle_x: Array | None = None
     obstacle_radius: Array | None = None
     obstacle_u: Array | None = None
@@ -185,6 +198,9 @@ class Observation:
         set_(self, "neighbor_u", nu)
         if self.neighbor_risk is not None:
             set_(self, "neighbor_risk", as_array("neighbor_risk", self.neighbor_risk, (k,)))
+        if self.neighbor_waiting is not None:
+            set_(self, "neighbor_waiting", _unit("neighbor_waiting", as_array("neighbor_waiting",
+                                                                               self.neighbor_waiting, (k,))))
         ox = np.zeros((0, d)) if _empty(self.obstacle_x) else as_array("obstacle_x", self.obstacle_x, (None, d))  # type: ignore[arg-type]
         set_(self, "obstacle_x", ox)
         orad = as_array("obstacle_radius", [] if self.obstacle_radius is None else self.obstacle_radius,
@@ -233,8 +249,8 @@ def _fast_path(o: Observation) -> bool:
     nu = zeros((k, d)) if o.neighbor_u is None else o.neighbor_u
     if not (_plain(u_last, 1) and u_last.shape[0] == d and _plain(nu, 2) and nu.shape == (k, d)):
         return False
-    if o.neighbor_risk is not None or o.obstacle_x is not None or o.obstacle_radius is not None or \
-            o.obstacle_u is not None or o.limit_A is not None or o.limit_b is not None:
+    if o.neighbor_risk is not None or o.neighbor_waiting is not None or o.obstacle_x is not None or \
+            o.obstacle_radius is not None or o.obstacle_u is not None or o.limit_A is not None or o.limit_b is not None:
         return False
     if not _all_valid(x, goal, r, Q, u_last, nx, nr, nu):
         return False
@@ -273,6 +289,7 @@ class ObservationBatch:
         other_x: positions of the sensed others (N, K, d); padding slots hold arbitrary finite values.
         other_radius: their radii (N, K).  other_u: their last velocities (N, K, d), zero for obstacles.
         other_risk: their broadcast risk (N, K) (NaN where unknown).  other_static: obstacle slots (N, K).
+        other_waiting: their broadcast ``waiting`` (N, K) ∈ [0, 1]; None: zero (nothing broadcast).
         mask: (N, K) True where a slot holds a sensed other.
         limit_A, limit_b: each agent's robot-limit rows limit_A[i] u ≤ limit_b[i], (N, L, d) and (N, L), or None.
     """
@@ -290,6 +307,7 @@ class ObservationBatch:
     mask: NDArray[np.bool_]
     limit_A: Array | None = None
     limit_b: Array | None = None
+    other_waiting: Array | None = None
 
     @property
     def n_agents(self) -> int:
@@ -310,6 +328,8 @@ class ObservationBatch:
         }
         if (self.limit_A is None) != (self.limit_b is None):
             raise InvalidInputError("limit_A and limit_b come together; give both or neither")
+        if self.other_waiting is not None:
+            expected["other_waiting"] = (n, k)
         if self.limit_b is not None:
             n_lim = self.limit_b.shape[-1] if self.limit_b.ndim == 2 else -1
             expected.update({"limit_A": (n, n_lim, d), "limit_b": (n, n_lim)})
@@ -323,6 +343,8 @@ class ObservationBatch:
                 check_finite(name, getattr(self, name))
         _check_radius("radius", self.radius)
         _check_radius("other_radius", np.where(self.mask, self.other_radius, 1.0))
+        if self.other_waiting is not None:
+            _unit("other_waiting", np.where(self.mask, self.other_waiting, 0.0))
 
     def arrays(self) -> ObsArrays:
         """The arrays as the compiled kernels read them (C-contiguous)."""
@@ -330,8 +352,14 @@ class ObservationBatch:
         return ObsArrays(c_(self.x, dtype=float), c_(self.goal, dtype=float), c_(self.radius, dtype=float),
                          c_(self.Q, dtype=float), c_(self.u_last, dtype=float), c_(self.other_x, dtype=float),
                          c_(self.other_radius, dtype=float), c_(self.other_u, dtype=float),
-                         c_(self.other_risk, dtype=float), c_(self.other_static, dtype=np.bool_),
+                         c_(self.other_risk, dtype=float), self.waiting_array(), c_(self.other_static, dtype=np.bool_),
                          c_(self.mask, dtype=np.bool_), *self.limit_arrays())
+
+    def waiting_array(self) -> Array:
+        """other_waiting (N, K), zeros where none was broadcast."""
+        if self.other_waiting is None:
+            return np.zeros(self.mask.shape)
+        return np.ascontiguousarray(self.other_waiting, dtype=float)
 
     @property
     def n_limits(self) -> int:
@@ -355,6 +383,10 @@ class ObservationBatch:
             risk[:kn] = o.neighbor_risk
         static = np.zeros(kn + km, dtype=bool)
         static[kn:] = True
+        wait = None
+        if o.neighbor_waiting is not None:
+            wait = np.zeros((1, kn + km))
+            wait[0, :kn] = o.neighbor_waiting
         return cls(
             x=o.x[None], goal=np.asarray(o.goal)[None], radius=np.array([o.radius]), Q=np.asarray(o.Q)[None],
             u_last=np.asarray(o.u_last)[None], other_x=np.concatenate([nx, ox])[None],
@@ -362,7 +394,7 @@ class ObservationBatch:
             other_u=np.concatenate([np.asarray(o.neighbor_u), np.asarray(o.obstacle_u)])[None], other_risk=risk[None],
             other_static=static[None], mask=np.ones((1, kn + km), dtype=bool),
             limit_A=np.asarray(o.limit_A)[None] if len(np.asarray(o.limit_b)) else None,
-            limit_b=np.asarray(o.limit_b)[None] if len(np.asarray(o.limit_b)) else None,
+            limit_b=np.asarray(o.limit_b)[None] if len(np.asarray(o.limit_b)) else None, other_waiting=wait,
         )
 
     @classmethod
@@ -380,6 +412,7 @@ class ObservationBatch:
         other_r = np.ones((n, k))
         other_u = np.zeros((n, k, d))
         other_risk = np.full((n, k), np.nan)
+        other_wait = np.zeros((n, k))
         static = np.zeros((n, k), dtype=bool)
         mask = np.zeros((n, k), dtype=bool)
         for i, o in enumerate(observations):
@@ -393,6 +426,8 @@ class ObservationBatch:
             other_u[i, :kn] = o.neighbor_u
             if o.neighbor_risk is not None:
                 other_risk[i, :kn] = o.neighbor_risk
+            if o.neighbor_waiting is not None:
+                other_wait[i, :kn] = o.neighbor_waiting
             static[i, kn:kn + km] = True
             mask[i, :kn + km] = True
         batch = cls(
@@ -402,7 +437,7 @@ class ObservationBatch:
             Q=np.stack([np.asarray(o.Q) for o in observations]),
             u_last=np.stack([np.asarray(o.u_last) for o in observations]),
             other_x=other_x, other_radius=other_r, other_u=other_u, other_risk=other_risk,
-            other_static=static, mask=mask,
+            other_static=static, mask=mask, other_waiting=other_wait,
         )
         n_lim = max(o.limit_b.shape[0] for o in observations)  # type: ignore[union-attr]
         if n_lim:  # padded with the trivial row 0·u ≤ 1

@@ -8,6 +8,8 @@ sensed, as in the paper.  With a sensing radius, neighbours come from a compiled
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
@@ -110,9 +112,10 @@ def sensed(x: Array, radius: Array, sensing_radius: float | None, obstacle_x: Ar
 
 def gather(x: Array, goal: Array, radius: Array, Q: Array, u_last: Array, agents: IntArray, obstacles: IntArray,
            obstacle_x: Array | None = None, obstacle_radius: Array | None = None, risk: Array | None = None,
-           obstacle_u: Array | None = None) -> ObservationBatch:
+           obstacle_u: Array | None = None, waiting: Array | None = None) -> ObservationBatch:
     """The observations of N agents that sense the ``agents`` and ``obstacles`` indices of :func:`sensed`
-    (``obstacle_u``: the obstacles' velocities (M, d), zero if None)."""
+    (``obstacle_u``: the obstacles' velocities (M, d), zero if None; ``risk``, ``waiting``: what each agent
+    broadcasts (N,), or None)."""
     n, d = x.shape
     empty = obstacle_x is None or len(obstacle_x) == 0
     ox = np.zeros((1, d)) if empty else obstacle_x
@@ -122,7 +125,11 @@ def gather(x: Array, goal: Array, radius: Array, Q: Array, u_last: Array, agents
     c_ = np.ascontiguousarray
     others = _gather(c_(x), c_(radius, dtype=float), c_(u_last), risk_arr, c_(agents, dtype=np.int64), c_(ox),
                      c_(orad, dtype=float), c_(ou, dtype=float), c_(obstacles, dtype=np.int64))
-    return ObservationBatch(x, goal, radius, Q, u_last, *others)
+    obs = ObservationBatch(x, goal, radius, Q, u_last, *others)
+    if waiting is not None:
+        obs.other_waiting = np.zeros(obs.mask.shape)
+        obs.other_waiting[:, :agents.shape[1]] = np.where(agents >= 0, np.asarray(waiting)[np.maximum(agents, 0)], 0.0)
+    return obs
 
 
 def pressed_neighbours(obs: ObservationBatch, agents: IntArray, pressed: NDArray[np.bool_],
@@ -144,8 +151,7 @@ def pressed_neighbours(obs: ObservationBatch, agents: IntArray, pressed: NDArray
     other_u, static = obs.other_u.copy(), obs.other_static.copy()
     other_u[:, :kn][slot] = u_applied[agents[slot]]
     static[:, :kn][slot] = True
-    return ObservationBatch(obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, obs.other_x, obs.other_radius, other_u,
-                            obs.other_risk, static, obs.mask)
+    return dataclasses.replace(obs, other_u=other_u, other_static=static)
 
 
 def observe(
@@ -158,6 +164,7 @@ def observe(
     obstacle_radius: Array | None = None,
     sensing_radius: float | None = None,
     risk: Array | None = None,
+    waiting: Array | None = None,
 ) -> ObservationBatch:
     """Every agent's observation of the world (agent axis first).
 
@@ -166,6 +173,7 @@ def observe(
         obstacle_x, obstacle_radius: static obstacles (M, d), (M,).
         sensing_radius: r_s, or None to sense everything.
         risk: (N,) the risks the agents broadcast (for ``responsibility="risk"``), or None.
+        waiting: (N,) what the agents broadcast as ``waiting`` (:meth:`Controller.waiting`), or None (zero).
     """
     nb, ob = sensed(x, radius, sensing_radius, obstacle_x, obstacle_radius)
-    return gather(x, goal, radius, Q, u_last, nb, ob, obstacle_x, obstacle_radius, risk)
+    return gather(x, goal, radius, Q, u_last, nb, ob, obstacle_x, obstacle_radius, risk, waiting=waiting)

@@ -181,12 +181,13 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     ox, orad, ou, ogroups = world.obstacles_at(state.t)
     nb, ob = sensed(state.x, radii, p.sensing_radius, ox, orad, world.groups, ogroups)
     args = (state.x, world.goals, radii, state.Q, state.u_last, nb, ob, ox, orad)
-    obs = gather(*args, obstacle_u=ou)
+    waiting = controller.waiting(state.x, world.goals, radii, state.u_last) if channel is None else None
+    obs = gather(*args, obstacle_u=ou, waiting=waiting)
     if channel is not None:
         channel.receive(step)
         obs = channel.observe(obs, nb, channel.applied)
     elif p.responsibility == "risk":  # each agent broadcasts its own risk, then every agent uses its neighbours'
-        obs = gather(*args, risk=controller.risk(obs), obstacle_u=ou)
+        obs = gather(*args, risk=controller.risk(obs), obstacle_u=ou, waiting=waiting)
     if channel is not None:  # "pressed" flags travel with the broadcasts (late, lost, stale)
         obs = pressed_neighbours(obs, nb, channel.received_pressed & ~channel.uncontrolled, channel.received_applied)
     elif state.pressed is not None and state.u_applied is not None:
@@ -222,7 +223,8 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     u_broadcast = controller.broadcast_velocity(state.u_last, cmd.u, dt)
     if channel is not None:
         soft = controller.formulation.soft_fallback
-        channel.send(u_broadcast, cmd.risk, cmd.fallback if soft else None, cmd.u)
+        channel.send(u_broadcast, cmd.risk, cmd.fallback if soft else None, cmd.u,
+                     controller.waiting(x, world.goals, radii, u_broadcast))
     return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=u_broadcast, pose=pose, u_applied=cmd.u,
                     vw=vw, pressed=cmd.fallback.copy() if controller.formulation.soft_fallback else None), cmd
 

@@ -18,6 +18,9 @@ the evidence):
   bursts of several times the nominal speed when the CLF gradient is nearly tangent to an active CBF;
 * wedge escape: θ_cap = θ_max + s_i(θ_esc − θ_max), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
   away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam;
+* give way: agent i broadcasts how much it waits, s_i (the stall factor above), and an agent at its goal reopens
+  its gate for a waiting neighbour, gate_i ← max(gate_i, max_{j agent} w_ij s_j) — it turns its goal and makes
+  room instead of holding its place while a neighbour is wedged against it (dense crowds);
 * obstacles only where stalled: the proximity that switches the resolution on is w_i = max(max_{j agent} w_j,
   s_i · max_{j obstacle} w_j) — beside a wall an agent that moves slides towards its goal as plain CLF-CBF does
   (turning its goal along the wall drove agents away from gaps), and it turns only where it stalls;
@@ -66,7 +69,7 @@ from .base import METHOD_CODE, Array, Formulation
 if TYPE_CHECKING:
     from ..params import Params
 
-__all__ = ["RoundaboutGains", "FORMULATION", "rows", "risk", "N_EXTRA"]
+__all__ = ["RoundaboutGains", "FORMULATION", "rows", "risk", "waiting", "N_EXTRA"]
 
 
 def N_EXTRA(d: int) -> int:  # noqa: N802 - a constant of the layout, by dimension
@@ -102,6 +105,12 @@ class RoundaboutGains(NamedTuple):
 
 
 @njit(cache=True, inline="always")
+def _proximity(h, rsum):
+    """w_ij = exp(−max(h_ij/(r_i + r_j)², 0)): 1 in contact, → 0 far away."""
+    return np.exp(-max(h / (rsum * rsum), 0.0))
+
+
+@njit(cache=True, inline="always")
 def _neighbors(g, obs, i, hs, grads, centroid):
     """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,).
 
@@ -123,7 +132,7 @@ def _neighbors(g, obs, i, hs, grads, centroid):
         count += 1
         hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j])
         worst = max(worst, risk_term(hdot, hs[j], g.alpha) / (rsum * rsum))
-        w = np.exp(-max(hs[j] / (rsum * rsum), 0.0))
+        w = _proximity(hs[j], rsum)
         if obs.other_static[i, j]:
             w_obstacles = max(w_obstacles, w)
         else:
@@ -150,7 +159,7 @@ def _obstacle_side(g, obs, i, hs):
     for j in range(obs.other_x.shape[1]):
         if obs.mask[i, j] and obs.other_static[i, j]:
             rsum = ri + obs.other_radius[i, j] + g.margin
-            w = np.exp(-max(hs[j] / (rsum * rsum), 0.0))
+            w = _proximity(hs[j], rsum)
             cx += w * (obs.other_x[i, j, 0] - xi[0])
             cy += w * (obs.other_x[i, j, 1] - xi[1])
     ex, ey = gi[0] - xi[0], gi[1] - xi[1]
@@ -170,6 +179,38 @@ def _sense(g, obs, i, hs, theta, obstacles_lead):
         if strength > SIDE_SWITCH or abs(theta) <= CLOSED:
             sense = side
     return sense
+
+
+@njit(cache=True, inline="always")
+def _gate(dist2, ri, goal_gate):
+    """gate_i = 1 − exp(−‖x_i − g_i‖² / (κ_g r_i)²): 0 at the goal, → 1 away from it."""
+    return 1.0 - np.exp(-dist2 / (goal_gate * ri) ** 2)
+
+
+@njit(cache=True, inline="always")
+def _stall(speed, ri, gate, gamma, stall_speed):
+    """s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate_i: stalled away from the goal (what agent i broadcasts as waiting)."""
+    return np.exp(-(speed / (stall_speed * gamma * ri)) ** 2) * gate
+
+
+@njit(cache=True)
+def _waiting_all(x, goal, radius, u, gamma, goal_gate, stall_speed, out):
+    for i in range(x.shape[0]):
+        dist2, speed = 0.0, 0.0
+        for a in range(x.shape[1]):
+            dist2 += (x[i, a] - goal[i, a]) ** 2
+            speed += u[i, a] ** 2
+        out[i] = _stall(np.sqrt(speed), radius[i], _gate(dist2, radius[i], goal_gate), gamma, stall_speed)
+
+
+def waiting(p: Params, x: Array, goal: Array, radius: Array, u: Array) -> Array:
+    """s_i (N,) ∈ [0, 1] of agents at ``x`` (N, d) with goals (N, d), radii (N,) and broadcast velocities ū (N, d)
+    [length/s]: what each broadcasts as ``waiting`` (module docstring, give way)."""
+    out = np.empty(x.shape[0])
+    c_ = np.ascontiguousarray
+    _waiting_all(c_(x, dtype=float), c_(goal, dtype=float), c_(radius, dtype=float), c_(u, dtype=float), p.gamma,
+                 p.goal_gate, p.stall_speed, out)
+    return out
 
 
 @njit(cache=True)
@@ -195,12 +236,15 @@ def rows(g, obs, i, qp):
     xi, gi, ri = obs.x[i], obs.goal[i], obs.radius[i]
     R, count, w_agents, wsum, w_obstacles = _neighbors(g, obs, i, hs, grads, centroid)
     dist2 = goal_clf(xi, gi)
-    gate = 1.0 - np.exp(-dist2 / (g.goal_gate * ri) ** 2)
+    gate = _gate(dist2, ri, g.goal_gate)
+    for j in range(K):  # give way: a waiting neighbour close by reopens the gate
+        if obs.mask[i, j] and not obs.other_static[i, j]:
+            rsum = ri + obs.other_radius[i, j] + g.margin
+            gate = max(gate, _proximity(hs[j], rsum) * obs.other_waiting[i, j])
     speed = 0.0
     for c in range(d):
         speed += obs.u_last[i, c] ** 2
-    speed = np.sqrt(speed)
-    stall = np.exp(-(speed / (g.stall_speed * g.gamma * ri)) ** 2) * gate
+    stall = _stall(np.sqrt(speed), ri, gate, g.gamma, g.stall_speed)
     # obstacles weigh in only where the agent stalls: beside a wall it slides towards its goal without the rotation
     wmax = max(w_agents, w_obstacles * stall)
     if g.method == 2:
@@ -286,7 +330,8 @@ def _rotate(Q, omega, axis, dt, top, out):
 
 
 def _next_rotation(p: Params, method: str, Q: Array, omega: Array, axis: Array, dt: float) -> Array:
-    """θ⁺ = clip(θ + dt·ω, 0, θ_esc); 3D: the rate is ω·n_i about the step's axis n_i."""
+    """θ⁺ = clip(θ + dt·ω, −θ_esc, θ_esc) in 2D (signed, the turning sense), clip(θ + dt·ω, 0, θ_esc) in 3D, where
+    the rate is ω·n_i about the step's axis n_i."""
     out = np.empty_like(Q)
     _rotate(np.ascontiguousarray(Q), np.ascontiguousarray(omega), np.ascontiguousarray(axis), dt, p.escape_angle,
             out)
@@ -303,5 +348,5 @@ FORMULATION = Formulation(
     parameters=("theta_max", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "activation_range",
                 "speed_factor", "escape_angle", "stall_speed", "clf_mode"),
     gains=_gains, n_extra=N_EXTRA, next_rotation=_next_rotation, broadcast_velocity=_broadcast,
-    initial_angle=lambda p: 0.0, scalar_rate=True, soft_fallback=True,
+    initial_angle=lambda p: 0.0, scalar_rate=True, soft_fallback=True, waiting=waiting,
 )

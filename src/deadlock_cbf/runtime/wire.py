@@ -9,7 +9,7 @@ typestore:
   unicycle; linear.x, linear.y [m/s] for a single integrator);
 * its broadcast to the neighbours: ``deadlock_cbf_msgs/msg/Broadcast``, the project's own type
   (:data:`BROADCAST_MSG`): header, position of the controlled point [m], broadcast velocity [m/s], risk R_i [1/s],
-  safety radius [m] and the "pressed" flag (:class:`~deadlock_cbf.agent.Broadcast`).
+  safety radius [m], the "pressed" flag and ``waiting`` ∈ [0, 1] (:class:`~deadlock_cbf.agent.Broadcast`).
 
 Keys (:func:`key`):
 
@@ -44,6 +44,7 @@ geometry_msgs/Vector3 velocity
 float64 risk
 float64 radius
 bool pressed
+float64 waiting
 """
 PREFIX = "deadlock_cbf"
 TOPIC_TYPES = {"pose": "geometry_msgs/msg/PoseStamped", "broadcast": BROADCAST_TYPE}
@@ -182,7 +183,7 @@ def encode_broadcast(b: Broadcast, t: float, frame: str = "map") -> bytes:
     msg = ts.types[BROADCAST_TYPE](
         header=_header(t, frame), position=ts.types["geometry_msgs/msg/Point"](x=x[0], y=x[1], z=x[2]),
         velocity=ts.types["geometry_msgs/msg/Vector3"](x=u[0], y=u[1], z=u[2]), risk=float(b.risk),
-        radius=float(b.radius), pressed=bool(b.pressed))
+        radius=float(b.radius), pressed=bool(b.pressed), waiting=float(b.waiting))
     return bytes(ts.serialize_cdr(msg, BROADCAST_TYPE))
 
 
@@ -192,4 +193,4 @@ def decode_broadcast(raw: bytes, dim: int = 2) -> tuple[float, Broadcast]:
     p, v = msg.position, msg.velocity
     x, u = np.array([p.x, p.y, p.z])[:dim], np.array([v.x, v.y, v.z])[:dim]
     return stamp_seconds(msg.header), Broadcast(x=x, u=u, risk=float(msg.risk), radius=float(msg.radius),
-                                         pressed=bool(msg.pressed))
+                                         pressed=bool(msg.pressed), waiting=float(msg.waiting))

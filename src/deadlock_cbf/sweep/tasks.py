@@ -127,8 +127,9 @@ def result_row(task: Task, traj: Any) -> dict[str, Any]:
     zz = [z for z in m["smoothness"]["zigzag_share"] if z is not None]
     n = traj.scenario.n_agents
     return {
-        "version": RESULT_VERSION, "code": code_fingerprint(), "id": task.id, "label": task.label, "scenario": dict(task.scenario),
-        "agents": n, "method": task.method, "preset": task.preset, "variant": task.variant,
+        "version": RESULT_VERSION, "code": code_fingerprint(), "id": task.id, "label": task.label,
+        "scenario": dict(task.scenario), "agents": n, "method": task.method, "preset": task.preset,
+        "variant": task.variant,
         "params": dict(task.params), "seed": task.seed, "trial": task.trial, "budget": task.steps,
         "outcome": m["outcome"], "reached": m["all_reached"], "reached_share": len(done) / n,
         "collisions": m["collisions"], "min_separation": m["min_separation"],
