@@ -118,6 +118,11 @@ def test_ray_gives_the_same_results_as_in_process(tmp_path):
     assert _stable(rows) == _stable(inline)
 
 
+def _ctrl_c_on() -> None:
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_killed_and_resumed_sweep_finishes_with_the_same_results(tmp_path):
     spec = {"name": "resume", "seed": 5, "runs": [{"scenarios": [{"builtin": "circle-swap", "agents": [3, 4, 5]}],
                                                    "methods": ["adaptive", "deadlock-resolution"], "trials": 3,
@@ -126,14 +131,17 @@ def test_killed_and_resumed_sweep_finishes_with_the_same_results(tmp_path):
     path.write_text(yaml.safe_dump(spec))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "deadlock_cbf.cli", "sweep", str(path), "--out", str(out), "--jobs", "1"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # a child inherits ignored and blocked signals: start it with Ctrl-C delivered, whatever this process set
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=_ctrl_c_on)
     try:
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and len(list((out / "tasks").glob("*.json"))) < 4:
             time.sleep(0.2)
             assert proc.poll() is None, "the sweep ended before it could be interrupted"
+        status = Path(f"/proc/{proc.pid}/status")
+        masks = [ln for ln in status.read_text().splitlines() if ln.startswith("Sig")] if status.exists() else []
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=60) != 0
+        assert proc.wait(timeout=60) != 0, masks
     finally:
         if proc.poll() is None:
             proc.kill()
