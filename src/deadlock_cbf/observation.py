@@ -15,9 +15,20 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+from .arrays import (
+    MAX_MAGNITUDE,
+    all_finite,
+    all_positive,
+    as_array,
+    check_finite,
+    check_radius,
+    check_unit,
+    is_empty,
+    is_rotation,
+)
 from .errors import InvalidInputError
 from .kernel import ObsArrays
 from .rotation import rot2
@@ -25,100 +36,6 @@ from .rotation import rot2
 __all__ = ["Observation", "ObservationBatch", "check_finite", "as_array"]
 
 Array = NDArray[np.float64]
-
-
-def as_array(name: str, value: ArrayLike, shape: tuple[int | None, ...]) -> Array:
-    """``value`` as a float array of ``shape`` (None = any size), finite, or :class:`InvalidInputError`.
-
-    The array is C-contiguous, aligned and writeable (copied where ``value`` is not): the compiled one-robot path
-    (:meth:`deadlock_cbf.Controller.command`) calls its kernel's entry point directly and relies on it.
-    """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be numeric. Got: {value!r}") from None
-    flags = arr.flags
-    if not (flags.c_contiguous and flags.aligned and flags.writeable):
-        arr = np.array(arr, order="C")
-    got = arr.shape
-    ok = len(got) == len(shape)
-    if ok:
-        for s, n in zip(shape, got):
-            if s is not None and s != n:
-                ok = False
-    if not ok:
-        want = "(" + ", ".join("·" if s is None else str(s) for s in shape) + ")"
-        raise InvalidInputError(f"{name} must have shape {want}. Got shape {got}")
-    check_finite(name, arr)
-    return arr
-
-
-#: coordinates, radii and velocities beyond this magnitude lose all precision in h = ‖x_i − x_j‖² − (r_i + r_j)²
-MAX_MAGNITUDE = 1e12
-
-
-@njit(cache=True)
-def _all_finite(flat: Array) -> bool:
-    for v in flat:
-        if not abs(v) <= MAX_MAGNITUDE:  # also false for NaN
-            return False
-    return True
-
-
-@njit(cache=True)
-def _all_positive(flat: Array) -> bool:
-    for v in flat:
-        if not v > 0.0:
-            return False
-    return True
-
-
-def check_finite(name: str, arr: Array) -> None:
-    """Raise :class:`InvalidInputError` naming the first non-finite (or absurdly large) entry of ``arr``."""
-    if _all_finite(arr.reshape(-1)):  # the common case, compiled: NumPy's reductions cost µs on tiny arrays
-        return
-    idx = tuple(int(i) for i in np.argwhere(~(np.abs(arr) <= MAX_MAGNITUDE))[0])
-    bad = float(arr[idx])
-    if np.isfinite(bad):
-        raise InvalidInputError(f"{name}[{idx}] = {bad!r} is beyond ±{MAX_MAGNITUDE:g}, where the barrier loses "
-                                f"all precision; rescale the scenario's lengths")
-    raise InvalidInputError(f"{name} must be finite. Got {name}[{idx}] = {bad!r}")
-
-
-def _empty(value: object) -> bool:
-    """None, or an empty list/array: no neighbours (or obstacles)."""
-    return value is None or (isinstance(value, (list, tuple, np.ndarray)) and len(value) == 0)
-
-
-@njit(cache=True)
-def _is_rotation(Q: Array) -> bool:
-    """QᵀQ = I and det Q = +1 to 1e-6."""
-    d = Q.shape[0]
-    for a in range(d):
-        for b in range(d):
-            s = 0.0
-            for c in range(d):
-                s += Q[c, a] * Q[c, b]
-            if abs(s - (1.0 if a == b else 0.0)) > 1e-6:
-                return False
-    return np.linalg.det(Q) > 0.0
-
-
-def _check_radius(name: str, r: Array) -> None:
-    if _all_positive(r.reshape(-1)):
-        return
-    idx = tuple(int(i) for i in np.argwhere(~(r > 0))[0])
-    raise InvalidInputError(f"{name} must be > 0. Got {name}[{idx}] = {float(r[idx])!r}")
-
-
-def _unit(name: str, v: Array) -> Array:
-    """``v`` if every value lies in [0, 1]; else a one-line error naming the first that does not."""
-    bad = ~((v >= 0.0) & (v <= 1.0))
-    if bad.any():
-        idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise InvalidInputError(f"{name} must lie in [0, 1] (a broadcast waiting). Got {name}[{idx}] = "
-                                f"{float(v[idx])!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -177,41 +94,41 @@ class Observation:
         set_(self, "x", x)
         set_(self, "goal", as_array("goal", self.goal, (d,)))
         r = as_array("radius", self.radius, ())
-        _check_radius("radius", r.reshape(1))
+        check_radius("radius", r.reshape(1))
         set_(self, "radius", float(r))
         Q = np.asarray(self.Q, dtype=float)
         if Q.ndim == 0 and d == 2:
             Q = rot2(float(Q))
         Q = as_array("Q", Q, (d, d))
-        if not _is_rotation(Q):
+        if not is_rotation(Q):
             raise InvalidInputError(f"Q must be a rotation (QᵀQ = I, det Q = 1); in 2D pass the angle θ instead. "
                                     f"Got Q = {Q.tolist()}")
         set_(self, "Q", Q)
         set_(self, "u_last", np.zeros(d) if self.u_last is None else as_array("u_last", self.u_last, (d,)))
-        nx = np.zeros((0, d)) if _empty(self.neighbor_x) else as_array("neighbor_x", self.neighbor_x, (None, d))  # type: ignore[arg-type]
+        nx = np.zeros((0, d)) if is_empty(self.neighbor_x) else as_array("neighbor_x", self.neighbor_x, (None, d))  # type: ignore[arg-type]
         k = nx.shape[0]
         set_(self, "neighbor_x", nx)
         nr = as_array("neighbor_radius", [] if self.neighbor_radius is None else self.neighbor_radius, (k,))
-        _check_radius("neighbor_radius", nr)
+        check_radius("neighbor_radius", nr)
         set_(self, "neighbor_radius", nr)
         nu = np.zeros((k, d)) if self.neighbor_u is None else as_array("neighbor_u", self.neighbor_u, (k, d))
         set_(self, "neighbor_u", nu)
         if self.neighbor_risk is not None:
             set_(self, "neighbor_risk", as_array("neighbor_risk", self.neighbor_risk, (k,)))
         if self.neighbor_waiting is not None:
-            set_(self, "neighbor_waiting", _unit("neighbor_waiting", as_array("neighbor_waiting",
+            set_(self, "neighbor_waiting", check_unit("neighbor_waiting", as_array("neighbor_waiting",
                                                                                self.neighbor_waiting, (k,))))
-        ox = np.zeros((0, d)) if _empty(self.obstacle_x) else as_array("obstacle_x", self.obstacle_x, (None, d))  # type: ignore[arg-type]
+        ox = np.zeros((0, d)) if is_empty(self.obstacle_x) else as_array("obstacle_x", self.obstacle_x, (None, d))  # type: ignore[arg-type]
         set_(self, "obstacle_x", ox)
         orad = as_array("obstacle_radius", [] if self.obstacle_radius is None else self.obstacle_radius,
                         (ox.shape[0],))
-        _check_radius("obstacle_radius", orad)
+        check_radius("obstacle_radius", orad)
         set_(self, "obstacle_radius", orad)
         set_(self, "obstacle_u", np.zeros((ox.shape[0], d)) if self.obstacle_u is None
              else as_array("obstacle_u", self.obstacle_u, (ox.shape[0], d)))
         if (self.limit_A is None) != (self.limit_b is None):
             raise InvalidInputError("give limit_A and limit_b together (rows limit_A u <= limit_b) or neither")
-        la = np.zeros((0, d)) if _empty(self.limit_A) else as_array("limit_A", self.limit_A, (None, d))  # type: ignore[arg-type]
+        la = np.zeros((0, d)) if is_empty(self.limit_A) else as_array("limit_A", self.limit_A, (None, d))  # type: ignore[arg-type]
         set_(self, "limit_A", la)
         set_(self, "limit_b", as_array("limit_b", [] if self.limit_b is None else self.limit_b, (la.shape[0],)))
 
@@ -272,11 +189,11 @@ def _all_valid(x, goal, r, Q, u_last, nx, nr, nu):  # noqa: ANN001, ANN202
     """Every value finite and within ±MAX_MAGNITUDE, radii > 0, Q a rotation: the fast path's one check."""
     if not (r > 0.0 and r <= MAX_MAGNITUDE):
         return False
-    if not (_all_finite(x) and _all_finite(goal) and _all_finite(u_last) and _all_finite(nr)):
+    if not (all_finite(x) and all_finite(goal) and all_finite(u_last) and all_finite(nr)):
         return False
-    if not (_all_finite(Q.reshape(-1)) and _all_finite(nx.reshape(-1)) and _all_finite(nu.reshape(-1))):
+    if not (all_finite(Q.reshape(-1)) and all_finite(nx.reshape(-1)) and all_finite(nu.reshape(-1))):
         return False
-    return _all_positive(nr) and _is_rotation(Q)
+    return all_positive(nr) and is_rotation(Q)
 
 
 @dataclass
@@ -341,10 +258,10 @@ class ObservationBatch:
                      "limit_b"):
             if getattr(self, name) is not None:
                 check_finite(name, getattr(self, name))
-        _check_radius("radius", self.radius)
-        _check_radius("other_radius", np.where(self.mask, self.other_radius, 1.0))
+        check_radius("radius", self.radius)
+        check_radius("other_radius", np.where(self.mask, self.other_radius, 1.0))
         if self.other_waiting is not None:
-            _unit("other_waiting", np.where(self.mask, self.other_waiting, 0.0))
+            check_unit("other_waiting", np.where(self.mask, self.other_waiting, 0.0))
 
     def arrays(self) -> ObsArrays:
         """The arrays as the compiled kernels read them (C-contiguous)."""
