@@ -182,9 +182,12 @@ def roundabout_risk(p, obs):
 
 
 def waiting(p: Params, x, goal, radius, u):
-    """s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_g r_i)²))."""
-    gate = 1.0 - np.exp(-np.sum((x - goal) ** 2, axis=1) / (p.goal_gate * radius) ** 2)
-    return np.exp(-((np.linalg.norm(u, axis=1) / (p.stall_speed * p.gamma * radius)) ** 2)) * gate
+    """exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_g r_i)²)), e_i the unit goal direction."""
+    e = goal - x
+    dist = np.linalg.norm(e, axis=1)
+    toward = np.where(dist > 0, np.einsum("nd,nd->n", u, e) / np.where(dist > 0, dist, 1.0), 0.0)
+    gate = 1.0 - np.exp(-dist ** 2 / (p.goal_gate * radius) ** 2)
+    return np.exp(-((np.maximum(toward, 0.0) / (p.stall_speed * p.gamma * radius)) ** 2)) * gate
 
 
 def roundabout_build(p: Params, method: str, obs):

@@ -64,7 +64,7 @@ def test_pressed_broadcast_is_a_moving_obstacle():
 
 
 def test_waiting_travels_from_one_robot_to_the_next():
-    """A robot broadcasts ``waiting`` (stalled away from its goal: ≈ 1 at rest far from it, 0 at it, 0 for the
+    """A robot broadcasts ``waiting`` (no progress towards its goal: ≈ 1 at rest far from it, 0 at it, 0 for the
     paper's formulation); its neighbour at its goal then gives way as the batch path does with the same value."""
     from deadlock_cbf.sensing import observe
 

@@ -117,7 +117,8 @@ def test_stacked_observations_equal_world_observation():
 
 @given(seed=st.integers(0, 10**6), n=st.integers(1, 9), d=st.sampled_from([2, 3]))
 def test_broadcast_waiting_equals_oracle(seed, n, d):
-    """What each agent broadcasts as ``waiting``: the stall factor s_i of its broadcast velocity and goal gate."""
+    """What each agent broadcasts as ``waiting``: no progress towards its goal (its broadcast velocity's component
+    along the goal direction) while away from it (the goal gate)."""
     rng = np.random.default_rng(seed)
     x, g, r, _, u = random_world(rng, n, d)
     u = u * rng.choice([0.0, 1e-2, 0.3, 1.0], n)[:, None]
@@ -126,4 +127,12 @@ def test_broadcast_waiting_equals_oracle(seed, n, d):
     got = Controller("adaptive", p).waiting(x, g, r, u)
     np.testing.assert_allclose(got, oracle.waiting(p, x, g, r, u), rtol=1e-12, atol=1e-15)
     assert np.all((got >= 0.0) & (got <= 1.0))
+    e = g - x
+    side = np.stack([-e[:, 1], e[:, 0]], axis=1) if d == 2 else np.cross(e, rng.normal(size=(n, 3)))
+    ctl = Controller("adaptive", p)
+    still = ctl.waiting(x, g, r, np.zeros_like(u))
+    # sliding across the goal direction, or away from the goal, is no progress: as much waiting as standing still
+    np.testing.assert_allclose(ctl.waiting(x, g, r, side), still, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ctl.waiting(x, g, r, -3.0 * e), still, rtol=1e-12)
+    assert np.all(ctl.waiting(x, g, r, 3.0 * e) <= still)
     assert Controller("adaptive", random_params(rng, "paper")).waiting(x, g, r, u) is None

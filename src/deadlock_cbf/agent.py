@@ -49,8 +49,9 @@ class Broadcast(NamedTuple):
     #: its last command was a fallback (it could not keep its half of a barrier); ``u`` is then the velocity it
     #: applied, and the receivers take the whole barrier (:func:`~deadlock_cbf.sensing.pressed_neighbours`)
     pressed: bool = False
-    #: how much it is stalled away from its goal, ∈ [0, 1] (:meth:`Controller.waiting`; 0: not waiting, or a
-    #: formulation without the signal); the default formulation's agents at their goals make room for it
+    #: how little progress it makes towards its goal while away from it, ∈ [0, 1] (:meth:`Controller.waiting`;
+    #: 0: not waiting, or a formulation without the signal); the default formulation's agents at their goals make
+    #: room for it
     waiting: float = 0.0
 
 

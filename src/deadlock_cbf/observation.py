@@ -52,7 +52,7 @@ class Observation:
         neighbor_radius: their radii (K,).
         neighbor_u: their last applied velocities (K, d); zero if not broadcast.
         neighbor_risk: their broadcast risk R_j (K,), needed for ``responsibility="risk"``.
-        neighbor_waiting: their broadcast ``waiting`` ∈ [0, 1] (K,) (how much each is stalled away from its goal;
+        neighbor_waiting: their broadcast ``waiting`` ∈ [0, 1] (K,) (how little progress each makes towards its goal;
             the default formulation gives way to it); zero if not broadcast.
         obstacle_x: sensed static obstacles' centres (M, d).
         obstacle_radius: their radii (M,).

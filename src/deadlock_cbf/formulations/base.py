@@ -48,7 +48,7 @@ class Formulation:
         scalar_rate: in 3D, the rotation is one rate about a per-agent axis (reported in ``QPArrays.axis``).
         soft_fallback: an infeasible QP gets the least-violation fallback rather than Remark 3's stop.
         waiting: (params, x (N, d), goal (N, d), radius (N,), ū (N, d)) -> what each agent broadcasts as
-            ``waiting`` ∈ [0, 1] (how much it is stalled away from its goal); None: it broadcasts 0.
+            ``waiting`` ∈ [0, 1] (how little progress it makes towards its goal, away from it); None: it broadcasts 0.
     """
 
     name: str

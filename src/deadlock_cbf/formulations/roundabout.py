@@ -18,9 +18,11 @@ the evidence):
   bursts of several times the nominal speed when the CLF gradient is nearly tangent to an active CBF;
 * wedge escape: θ_cap = θ_max + s_i(θ_esc − θ_max), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
   away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam;
-* give way: agent i broadcasts how much it waits, s_i (the stall factor above), and an agent at its goal reopens
-  its gate for a waiting neighbour, gate_i ← max(gate_i, max_{j agent} w_ij s_j) — it turns its goal and makes
-  room instead of holding its place while a neighbour is wedged against it (dense crowds);
+* give way: agent i broadcasts how much it waits — makes no progress towards its goal while away from it,
+      waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · gate_i,  e_i = (g_i − x_i)/‖g_i − x_i‖
+  (an agent sliding to and fro along a wall or circling a jam waits as much as one standing still) — and an agent
+  at its goal reopens its gate for a waiting neighbour, gate_i ← max(gate_i, max_{j agent} w_ij waiting_j): it turns
+  its goal and makes room instead of holding its place while a neighbour is wedged against it (dense crowds);
 * obstacles only where stalled: the proximity that switches the resolution on is w_i = max(max_{j agent} w_j,
   s_i · max_{j obstacle} w_j) — beside a wall an agent that moves slides towards its goal as plain CLF-CBF does
   (turning its goal along the wall drove agents away from gaps), and it turns only where it stalls;
@@ -189,23 +191,26 @@ def _gate(dist2, ri, goal_gate):
 
 @njit(cache=True, inline="always")
 def _stall(speed, ri, gate, gamma, stall_speed):
-    """s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate_i: stalled away from the goal (what agent i broadcasts as waiting)."""
+    """exp(−(v/(ν γ r_i))²) · gate_i: s_i with v = ‖ū_i‖ (stalled away from the goal), waiting_i with v the speed
+    towards the goal (no progress away from it)."""
     return np.exp(-(speed / (stall_speed * gamma * ri)) ** 2) * gate
 
 
 @njit(cache=True)
 def _waiting_all(x, goal, radius, u, gamma, goal_gate, stall_speed, out):
     for i in range(x.shape[0]):
-        dist2, speed = 0.0, 0.0
+        dist2, toward = 0.0, 0.0
         for a in range(x.shape[1]):
             dist2 += (x[i, a] - goal[i, a]) ** 2
-            speed += u[i, a] ** 2
-        out[i] = _stall(np.sqrt(speed), radius[i], _gate(dist2, radius[i], goal_gate), gamma, stall_speed)
+            toward += u[i, a] * (goal[i, a] - x[i, a])
+        progress = max(toward, 0.0) / np.sqrt(dist2) if dist2 > 0.0 else 0.0  # max(ūᵀe, 0)
+        out[i] = _stall(progress, radius[i], _gate(dist2, radius[i], goal_gate), gamma, stall_speed)
 
 
 def waiting(p: Params, x: Array, goal: Array, radius: Array, u: Array) -> Array:
-    """s_i (N,) ∈ [0, 1] of agents at ``x`` (N, d) with goals (N, d), radii (N,) and broadcast velocities ū (N, d)
-    [length/s]: what each broadcasts as ``waiting`` (module docstring, give way)."""
+    """waiting_i (N,) ∈ [0, 1] of agents at ``x`` (N, d) with goals (N, d), radii (N,) and broadcast velocities ū
+    (N, d) [length/s]: how much each makes no progress towards its goal while away from it (module docstring, give
+    way)."""
     out = np.empty(x.shape[0])
     c_ = np.ascontiguousarray
     _waiting_all(c_(x, dtype=float), c_(goal, dtype=float), c_(radius, dtype=float), c_(u, dtype=float), p.gamma,
