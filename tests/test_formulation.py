@@ -207,3 +207,22 @@ def test_an_agent_at_its_goal_gives_way_to_a_waiting_neighbour(seed, scale, gap)
     assert giving.omega[0, 0] > 0.0
     adaptive = Controller("adaptive", p).command_batch(observe(x, g, r, Q, u, waiting=s))
     assert adaptive.zeta[0] > 0.0
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(2, 12), spacing=st.floats(2.05, 3.0))
+def test_a_crowd_settled_at_its_goals_stays_put(seed, n, spacing):
+    """Giving way is triggered only by a neighbour that waits away from its goal: agents standing at their goals,
+    however tightly packed, broadcast waiting = 0 and none of them moves."""
+    rng = np.random.default_rng(seed)
+    side = int(np.ceil(np.sqrt(n)))
+    cells = rng.permutation(side * side)[:n]
+    r = rng.uniform(0.8, 1.0, n)
+    x = np.stack([cells % side, cells // side], axis=1) * spacing + rng.uniform(-0.02, 0.02, (n, 2))
+    sc = Scenario(name="settled", starts=x, goals=x.copy(), radii=r, steps=60)
+    for method in ("adaptive", "deadlock-resolution"):
+        ctl = Controller(method)
+        assert np.all(ctl.waiting(x, x, r, np.zeros_like(x)) == 0.0)
+        traj = simulate(sc, ctl)
+        assert np.max(np.abs(traj.x - x[None])) == 0.0
+        assert np.all(traj.zeta == 0.0)
