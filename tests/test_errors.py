@@ -256,7 +256,8 @@ def _plain_fields(rng, d=2, k=5):
     Q = rot2(np.array([0.4]))[0] if d == 2 else np.eye(3)
     return {"x": rng.normal(size=d), "goal": rng.normal(size=d) * 5, "radius": 0.7, "Q": np.ascontiguousarray(Q),
             "u_last": rng.normal(size=d), "neighbor_x": rng.normal(size=(k, d)) * 4,
-            "neighbor_radius": rng.uniform(0.3, 1.0, k), "neighbor_u": rng.normal(size=(k, d))}
+            "neighbor_radius": rng.uniform(0.3, 1.0, k), "neighbor_u": rng.normal(size=(k, d)),
+            "neighbor_waiting": rng.uniform(0.0, 1.0, k), "neighbor_risk": rng.normal(size=k)}
 
 
 @pytest.mark.parametrize("d", [2, 3])
@@ -288,6 +289,10 @@ def test_the_observation_fast_path_equals_the_checked_path(d):
     ("neighbor_radius", (3,), -0.5, r"neighbor_radius must be > 0. Got neighbor_radius\[\(3,\)\] = "),
     ("x", (1,), 2e12, r"x\[\(1,\)\] = 2000000000000.0 is beyond"),
     ("Q", (0, 0), 0.9, r"Q must be a rotation"),
+    ("neighbor_waiting", (1,), 1.5, r"neighbor_waiting must lie in \[0, 1\] \(a broadcast waiting\). Got "
+                                    r"neighbor_waiting\[\(1,\)\] = 1.5"),
+    ("neighbor_risk", (2,), np.inf, r"neighbor_risk must be finite. Got neighbor_risk\[\(2,\)\] = inf"),
+    ("neighbor_waiting", (4,), np.nan, r"neighbor_waiting must be finite. Got neighbor_waiting\[\(4,\)\] = nan"),
 ])
 def test_bad_values_in_plain_arrays_are_named_as_before(field, index, value, message):
     """The fast path only accepts; a bad value in a plain array goes to the checked path, which names it."""

@@ -166,8 +166,13 @@ def _fast_path(o: Observation) -> bool:
     nu = zeros((k, d)) if o.neighbor_u is None else o.neighbor_u
     if not (_plain(u_last, 1) and u_last.shape[0] == d and _plain(nu, 2) and nu.shape == (k, d)):
         return False
-    if o.neighbor_risk is not None or o.neighbor_waiting is not None or o.obstacle_x is not None or \
-            o.obstacle_radius is not None or o.obstacle_u is not None or o.limit_A is not None or o.limit_b is not None:
+    nw, nrisk = o.neighbor_waiting, o.neighbor_risk  # the broadcasts a robot loop passes every cycle
+    if nw is not None and not (_plain(nw, 1) and nw.shape[0] == k and _all_unit(nw)):
+        return False
+    if nrisk is not None and not (_plain(nrisk, 1) and nrisk.shape[0] == k and all_finite(nrisk)):
+        return False
+    if o.obstacle_x is not None or o.obstacle_radius is not None or \
+            o.obstacle_u is not None or o.limit_A is not None or o.limit_b is not None:
         return False
     if not _all_valid(x, goal, r, Q, u_last, nx, nr, nu):
         return False
@@ -181,6 +186,15 @@ def _fast_path(o: Observation) -> bool:
     set_(o, "obstacle_u", rows)
     set_(o, "limit_A", rows)
     set_(o, "limit_b", values)
+    return True
+
+
+@njit(cache=True)
+def _all_unit(flat):  # noqa: ANN001, ANN202
+    """Every value in [0, 1] (False for NaN)."""
+    for v in flat:
+        if not (v >= 0.0 and v <= 1.0):
+            return False
     return True
 
 
