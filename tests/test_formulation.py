@@ -220,8 +220,11 @@ def test_a_crowd_settled_at_its_goals_stays_put(seed, n, spacing):
     r = rng.uniform(0.8, 1.0, n)
     x = np.stack([cells % side, cells // side], axis=1) * spacing + rng.uniform(-0.02, 0.02, (n, 2))
     sc = Scenario(name="settled", starts=x, goals=x.copy(), radii=r, steps=60)
+    from conftest import random_params
+
+    p = random_params(rng, "roundabout", margin=0.0)
     for method in ("adaptive", "deadlock-resolution"):
-        ctl = Controller(method)
+        ctl = Controller(method, p)
         assert np.all(ctl.waiting(x, x, r, np.zeros_like(x)) == 0.0)
         traj = simulate(sc, ctl)
         assert np.max(np.abs(traj.x - x[None])) == 0.0

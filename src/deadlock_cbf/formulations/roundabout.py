@@ -113,19 +113,22 @@ def _proximity(h, rsum):
 
 
 @njit(cache=True, inline="always")
-def _neighbors(g, obs, i, hs, grads, centroid):
-    """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,).
+def _neighbors(g, obs, i, hs, grads, centroid, away):
+    """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,), Σ_{j obstacle} w_j (x_j − x_i) into
+    away (d,).
 
     Returns (R_i = max_j −(ḣ_ij + α h_ij)/(r_i + r_j)², number sensed, max_j w_j over agents, Σ_j w_j, max_j w_j over
-    obstacles) with the proximity weight w_j = exp(−max(h_ij/(r_i + r_j)², 0)).
+    obstacles, max_{j agent} w_j waiting_j) with the proximity weight w_j = exp(−max(h_ij/(r_i + r_j)², 0)).
     """
     xi, ri = obs.x[i], obs.radius[i]
     worst = -np.inf
     count = 0
     w_agents = 0.0
     w_obstacles = 0.0
+    w_waiting = 0.0
     wsum = 0.0
     centroid[:] = 0.0
+    away[:] = 0.0
     for j in range(obs.other_x.shape[1]):
         rsum = ri + obs.other_radius[i, j] + g.margin
         hs[j] = pair_barrier(g, xi, obs.other_x[i, j], rsum, grads[j])
@@ -137,12 +140,15 @@ def _neighbors(g, obs, i, hs, grads, centroid):
         w = _proximity(hs[j], rsum)
         if obs.other_static[i, j]:
             w_obstacles = max(w_obstacles, w)
+            for a in range(xi.shape[0]):
+                away[a] += w * (obs.other_x[i, j, a] - xi[a])
         else:
             w_agents = max(w_agents, w)
+            w_waiting = max(w_waiting, w * obs.other_waiting[i, j])
         wsum += w
         for a in range(xi.shape[0]):
             centroid[a] += w * obs.other_x[i, j, a]
-    return worst, count, w_agents, wsum, w_obstacles
+    return worst, count, w_agents, wsum, w_obstacles, w_waiting
 
 
 #: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
@@ -152,18 +158,13 @@ SIDE_SWITCH = 0.2
 
 
 @njit(cache=True, inline="always")
-def _obstacle_side(g, obs, i, hs):
+def _obstacle_side(obs, i, away):
     """(σ, |sin φ|) in 2D: σ = +1 or −1, the turning sense that turns agent i's goal away from the proximity-weighted
-    centroid x̄_obs of the obstacles it senses (σ = sign((g − x) × (x̄_obs − x))), and φ the angle between the goal
-    direction and the direction of x̄_obs (|sin φ| small: the goal lies straight behind the obstacles)."""
-    xi, gi, ri = obs.x[i], obs.goal[i], obs.radius[i]
-    cx, cy = 0.0, 0.0
-    for j in range(obs.other_x.shape[1]):
-        if obs.mask[i, j] and obs.other_static[i, j]:
-            rsum = ri + obs.other_radius[i, j] + g.margin
-            w = _proximity(hs[j], rsum)
-            cx += w * (obs.other_x[i, j, 0] - xi[0])
-            cy += w * (obs.other_x[i, j, 1] - xi[1])
+    centroid x̄_obs of the obstacles it senses (σ = sign((g − x) × (x̄_obs − x)); ``away`` ∝ x̄_obs − x), and φ the
+    angle between the goal direction and the direction of x̄_obs (|sin φ| small: the goal lies straight behind the
+    obstacles)."""
+    xi, gi = obs.x[i], obs.goal[i]
+    cx, cy = away[0], away[1]
     ex, ey = gi[0] - xi[0], gi[1] - xi[1]
     cross = ex * cy - ey * cx
     norm = np.sqrt((ex * ex + ey * ey) * (cx * cx + cy * cy))
@@ -171,13 +172,13 @@ def _obstacle_side(g, obs, i, hs):
 
 
 @njit(cache=True, inline="always")
-def _sense(g, obs, i, hs, theta, obstacles_lead):
+def _sense(obs, i, away, theta, obstacles_lead):
     """The turning sense σ_i ∈ {+1, −1} (2D): the sign of an open rotation is kept; where obstacles lead the
     proximity, the side away from them (a held sense switches only when that side is clear, |sin φ| > SIDE_SWITCH);
     otherwise the common sense +1 of the roundabout."""
     sense = -1.0 if theta < -CLOSED else 1.0
     if obstacles_lead:
-        side, strength = _obstacle_side(g, obs, i, hs)
+        side, strength = _obstacle_side(obs, i, away)
         if strength > SIDE_SWITCH or abs(theta) <= CLOSED:
             sense = side
     return sense
@@ -222,7 +223,7 @@ def waiting(p: Params, x: Array, goal: Array, radius: Array, u: Array) -> Array:
 def risk(g, obs, i):
     """The scale-free worst-neighbour risk R_i (what agent i broadcasts)."""
     K, d = obs.other_x.shape[1], obs.x.shape[1]
-    return _neighbors(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d))[0]
+    return _neighbors(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d), np.empty(d))[0]
 
 
 @njit(cache=True)
@@ -230,22 +231,18 @@ def rows(g, obs, i, qp):
     """Agent i's roundabout QP into row i of ``qp`` (module docstring)."""
     d, K, k = obs.x.shape[1], obs.other_x.shape[1], qp.A.shape[2] - obs.x.shape[1] - 1
     A, b, present = cleared(qp, i)
-    buf = np.empty(K * (d + 1) + d * (k + 7) + k + d * d)
+    buf = np.empty(K * (d + 1) + d * (k + 8) + k + d * d)
     hs, grads = buf[:K], buf[K:K * (d + 1)].reshape((K, d))
     o = K * (d + 1)
     centroid, a, work = buf[o:o + d], buf[o + d:o + 2 * d], buf[o + 2 * d:o + 6 * d]
-    ctr = buf[o + 6 * d:o + 7 * d]
-    dga = buf[o + 7 * d:o + d * (k + 7)].reshape((d, k))
-    o += d * (k + 7)
+    ctr, away = buf[o + 6 * d:o + 7 * d], buf[o + 7 * d:o + 8 * d]
+    dga = buf[o + 8 * d:o + d * (k + 8)].reshape((d, k))
+    o += d * (k + 8)
     dvq, Qi = buf[o:o + k], buf[o + k:o + k + d * d].reshape((d, d))
     xi, gi, ri = obs.x[i], obs.goal[i], obs.radius[i]
-    R, count, w_agents, wsum, w_obstacles = _neighbors(g, obs, i, hs, grads, centroid)
+    R, count, w_agents, wsum, w_obstacles, w_waiting = _neighbors(g, obs, i, hs, grads, centroid, away)
     dist2 = goal_clf(xi, gi)
-    gate = _gate(dist2, ri, g.goal_gate)
-    for j in range(K):  # give way: a waiting neighbour close by reopens the gate
-        if obs.mask[i, j] and not obs.other_static[i, j]:
-            rsum = ri + obs.other_radius[i, j] + g.margin
-            gate = max(gate, _proximity(hs[j], rsum) * obs.other_waiting[i, j])
+    gate = max(_gate(dist2, ri, g.goal_gate), w_waiting)  # give way: a waiting neighbour close by reopens the gate
     speed = 0.0
     for c in range(d):
         speed += obs.u_last[i, c] ** 2
@@ -262,7 +259,7 @@ def rows(g, obs, i, qp):
         ctr[c] = centroid[c] / wsum if wsum > 0 else xi[c]
     if d == 2:  # a signed angle: σθ ∈ [0, θ_cap] with the sense σ_i
         theta = min(max(rotation_angle(obs.Q[i]), -g.escape_angle), g.escape_angle)
-        sense = _sense(g, obs, i, hs, theta, w_obstacles * stall > w_agents)
+        sense = _sense(obs, i, away, theta, w_obstacles * stall > w_agents)
     else:  # 3D: the common sense about the axis n_i
         theta = min(max(rotation_angle(obs.Q[i]), 0.0), g.escape_angle)
         sense = 1.0
