@@ -24,7 +24,9 @@ def test_agents_reproduce_simulate(name, n, formulation):
     ctl = Controller("adaptive", p)
     steps = 120
     traj = simulate(sc, ctl, steps=steps)
-    agents = [Agent(ctl, goal=g, radius=r) for g, r in zip(sc.goals, sc.control_radii)]
+    workspace = np.concatenate([sc.starts, sc.goals])
+    agents = [Agent(ctl, goal=g, radius=r, static_map=(sc.obstacles_x, sc.obstacles_r), workspace=workspace)
+              for g, r in zip(sc.goals, sc.control_radii)]
     x = sc.starts.astype(float).copy()
     for k in range(steps):
         sent = [a.broadcast(xi) for a, xi in zip(agents, x)]

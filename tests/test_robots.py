@@ -147,7 +147,8 @@ def test_agents_with_profile_reproduce_simulate():
     ctl = Controller("adaptive")
     steps = 150
     traj = simulate(sc, ctl, steps=steps)
-    agents = [Agent(ctl, goal=g, radius=r, robot="rosbot2-pro", length_unit=0.1, projection_distance=0.5)
+    agents = [Agent(ctl, goal=g, radius=r, robot="rosbot2-pro", length_unit=0.1, projection_distance=0.5,
+                    static_map=(sc.obstacles_x, sc.obstacles_r), workspace=np.concatenate([sc.starts, sc.goals]))
               for g, r in zip(sc.goals, sc.control_radii)]
     pose = initial_state(sc, ctl).pose
     for k in range(steps):

@@ -32,6 +32,7 @@ from .limits import Limits, limit_rows
 from .observation import Observation, as_array
 from .robots import RobotProfile, robots_of
 from .rotation import initial_rotation
+from .routing import Router
 from .scenarios import MAPPINGS
 
 __all__ = ["Agent", "Broadcast"]
@@ -67,11 +68,16 @@ class Agent:
         projection_distance: for a unicycle (differential drive), l of the near-identity map [length]: ``x`` is
             then the point l ahead of the body and :meth:`step` needs the heading; None: a single integrator.
         unicycle_mapping: "exact" (the simulator's default) or "paper" (Eq. 21), how u becomes (v, ω).
+        static_map: the static obstacles the robot knows, (centres (M, d), radii (M,)) [length]: with the
+            parameter ``route: geodesic`` it steers along its shortest path round them wherever they hide its goal
+            (:mod:`deadlock_cbf.routing`; planned once, at the first cycle).  None: straight at the goal.
+        workspace: (P, d) points the route's grid must cover besides the goal, the map and the first position.
     """
 
     def __init__(self, controller: Controller, goal: ArrayLike, radius: float, *,
                  robot: RobotProfile | str | None = None, length_unit: float = 1.0,
-                 projection_distance: float | None = None, unicycle_mapping: str = "exact") -> None:
+                 projection_distance: float | None = None, unicycle_mapping: str = "exact",
+                 static_map: tuple[ArrayLike, ArrayLike] | None = None, workspace: ArrayLike | None = None) -> None:
         if not isinstance(controller, Controller):
             raise InvalidInputError(f"controller must be a deadlock_cbf.Controller. Got: {type(controller).__name__}")
         self.controller = controller
@@ -100,6 +106,19 @@ class Agent:
         self.limits: Limits | None = None if profiles is None else Limits.of(profiles, length_unit)
         self.u_applied: Array = np.zeros(d)  #: the last applied command
         self.vw: Array = np.zeros(2)  #: a unicycle's last (v, ω)
+        self._map = None if static_map is None or controller.params.route == "none" else _static_map(static_map, d)
+        self._workspace = np.zeros((0, d)) if workspace is None else as_array("workspace", workspace, (None, d))
+        self._router: Router | None = None
+
+    def routed_goal(self, x: Array) -> Array:
+        """The goal (d,) the controller steers to from ``x`` (d,): the goal, or with a static map and ``route:
+        geodesic`` the routed goal (:mod:`deadlock_cbf.routing`)."""
+        if self._map is None:
+            return self.goal
+        if self._router is None:
+            self._router = Router(self.goal[None], np.array([self.radius]), *self._map,
+                                  np.concatenate([self._workspace, x[None]]))
+        return self._router.goals(x[None])[0]
 
     def observe(self, x: ArrayLike, neighbors: Sequence[Broadcast] = (), obstacle_x: ArrayLike | None = None,
                 obstacle_radius: ArrayLike | None = None, obstacle_u: ArrayLike | None = None,
@@ -122,8 +141,9 @@ class Agent:
         if pressed:
             obstacle_x, obstacle_radius, obstacle_u = _with_pressed(d, pressed, obstacle_x, obstacle_radius,
                                                                     obstacle_u)
+        x = as_array("x", x, self.goal.shape)
         return Observation(  # the Observation validates and converts every array
-            x=x, goal=self.goal, radius=self.radius, Q=self.Q, u_last=self.u_broadcast,  # type: ignore[arg-type]
+            x=x, goal=self.routed_goal(x), radius=self.radius, Q=self.Q, u_last=self.u_broadcast,  # type: ignore[arg-type]
             neighbor_x=np.array([b.x for b in nb], dtype=float).reshape(-1, d),
             neighbor_radius=np.array([b.radius for b in nb], dtype=float),
             neighbor_u=np.array([b.u for b in nb], dtype=float).reshape(-1, d),
@@ -171,9 +191,21 @@ class Agent:
         pressed = bool(self.last is not None and self.last.fallback and self.controller.formulation.soft_fallback)
         u = self.u_applied if pressed else self.u_broadcast
         x = as_array("x", x, self.goal.shape)
-        wait = self.controller.waiting(x[None], self.goal[None], np.array([self.radius]), self.u_broadcast[None])
+        wait = self.controller.waiting(x[None], self.routed_goal(x)[None], np.array([self.radius]),
+                                       self.u_broadcast[None])
         return Broadcast(x=x, u=u.copy(), risk=risk, radius=self.radius, pressed=pressed,
                          waiting=0.0 if wait is None else float(wait[0]))
+
+
+def _static_map(static_map: tuple[ArrayLike, ArrayLike], d: int) -> tuple[Array, Array] | None:
+    """(centres (M, d), radii (M,)) of a robot's static map, checked; None for an empty map."""
+    if not isinstance(static_map, (tuple, list)) or len(static_map) != 2:
+        raise InvalidInputError(f"static_map must be (centres (M, {d}), radii (M,)). Got {static_map!r}")
+    ox = as_array("static_map centres", static_map[0], (None, d))
+    orad = as_array("static_map radii", static_map[1], (ox.shape[0],))
+    if not np.all(orad > 0):
+        raise InvalidInputError(f"static_map radii must be > 0. Got {orad[orad <= 0][:3]}")
+    return (ox, orad) if len(orad) else None
 
 
 def _with_pressed(d: int, pressed: Sequence[Broadcast], obstacle_x: ArrayLike | None,

@@ -67,6 +67,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "speed_factor": ("κ_u", "-", "speed bound ‖u‖∞ ≤ κ_u γ max(‖x − g‖, r) as QP rows"),
     "escape_angle": ("θ_esc", "rad", "a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
     "stall_speed": ("ν", "-", "stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
+    "route": ("-", "-", '"geodesic": where a static obstacle hides the goal, steer along the shortest path round the '
+              'obstacles (deadlock_cbf.routing); "none": straight at the goal (Eq. 7)'),
     "clf_mode": ("-", "-", '"slack": the CLF row with slack δ in the QP (Eq. 20a); "track": the optimum of the CLF '
                  'row alone is a nominal command the barrier rows filter — smooth, slower in crowds'),
 }
@@ -77,7 +79,8 @@ _NONNEGATIVE = ("epsilon", "phi", "margin")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
 _RESPONSIBILITIES = ("equal", "risk")
 _CLF_MODES = ("slack", "track")
-_CHOICES = {"responsibility": _RESPONSIBILITIES, "clf_mode": _CLF_MODES}
+_ROUTES = ("none", "geodesic")
+_CHOICES = {"responsibility": _RESPONSIBILITIES, "clf_mode": _CLF_MODES, "route": _ROUTES}
 
 
 @dataclass(frozen=True)
@@ -119,13 +122,14 @@ class Params:
     escape_angle: float = 0.9 * math.pi
     stall_speed: float = 0.1
     clf_mode: str = "slack"
+    route: str = "geodesic"
 
     def __post_init__(self) -> None:
         for f in fields(self):
             if f.name.startswith("_"):
                 continue
             value = getattr(self, f.name)
-            if f.name in ("responsibility", "formulation", "clf_mode"):
+            if f.name in ("responsibility", "formulation", "clf_mode", "route"):
                 choices = _CHOICES.get(f.name) or tuple(_formulations())
                 if value not in choices:
                     raise InvalidParameterError(f"{f.name} must be one of {choices}. Got: {value!r}")
@@ -232,6 +236,7 @@ def _paper() -> Params:
         gamma=1.0, alpha=1.0, beta=1.0, p=1.0, q=10.0, epsilon=0.1, psi_width=1.0, psi_min=1e-12,
         phi=2000.0, c=1960.0, steepness=10.0, zeta_min=1e-3, omega_c=0.1, theta0=math.pi / 2,
         rotation_center=None, responsibility="equal", sensing_radius=None, u_max=None, formulation="paper",
+        route="none",
     )
 
 

@@ -7,7 +7,8 @@
 The comparison is like for like: ORCA's preferred velocity is the nominal rule of the library's CLF,
 u_ref = −(γ/2)(x − g) (what the CLF-QP commands in free flight), its speed is capped at ``speed_factor``·‖u_ref‖
 (1.5 by default), time horizon 2 s, obstacle time horizon 1 s, neighbour distance 8 radii, 12 neighbours, and disc
-obstacles become circumscribed 12-gons (so ORCA's obstacles contain ours).  ORCA lets discs overlap (it avoids
+obstacles become circumscribed 12-gons (so ORCA's obstacles contain ours); with ``route="geodesic"`` (the
+library's default) g is the same routed goal the library's agents steer to (:mod:`deadlock_cbf.routing`).  ORCA lets discs overlap (it avoids
 collisions only up to its linear-program relaxation); the metrics count it.  RVO2 computes in single precision
 (positions to ≈ 1e-7 relative).
 """
@@ -21,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import DeadlockCBFError
+from .routing import Router
 from .scenarios import Scenario
 from .trajectory import Trajectory
 
@@ -49,9 +51,11 @@ def _polygon(centre: Array, r: float, sides: int) -> list[tuple[float, float]]:
     return [(float(centre[0] + rv * np.cos(a)), float(centre[1] + rv * np.sin(a))) for a in ang]
 
 
-def simulate_orca(scenario: Scenario, steps: int | None = None, **settings: Any) -> Trajectory:
-    """Run ``scenario`` (2-D single integrators) with ORCA for ``steps`` (default the scenario's); ``settings``
-    override :data:`ORCA_DEFAULTS`."""
+def simulate_orca(scenario: Scenario, steps: int | None = None, route: str = "geodesic",
+                  **settings: Any) -> Trajectory:
+    """Run ``scenario`` (2-D single integrators) with ORCA for ``steps`` (default the scenario's); ``route``:
+    "geodesic" (preferred velocities towards the routed goals) or "none"; ``settings`` override
+    :data:`ORCA_DEFAULTS`."""
     try:
         import pyrvo
     except ImportError:
@@ -59,6 +63,8 @@ def simulate_orca(scenario: Scenario, steps: int | None = None, **settings: Any)
     unknown = sorted(set(settings) - set(ORCA_DEFAULTS))
     if unknown:
         raise DeadlockCBFError(f"unknown ORCA setting(s) {unknown}; known: {sorted(ORCA_DEFAULTS)}")
+    if route not in ("none", "geodesic"):
+        raise DeadlockCBFError(f"route must be 'none' or 'geodesic'. Got {route!r}")
     cfg = {**ORCA_DEFAULTS, **settings}
     if scenario.dim != 2 or scenario.dynamics != "single_integrator":
         raise DeadlockCBFError(f"{scenario.name}: ORCA runs 2-D single integrators only "
@@ -80,9 +86,12 @@ def simulate_orca(scenario: Scenario, steps: int | None = None, **settings: Any)
     xs = np.empty((k + 1, n, 2))
     us = np.empty((k, n, 2))
     xs[0] = scenario.starts
-    goals = scenario.goals
+    router = None
+    if route == "geodesic" and len(scenario.obstacles_r):
+        router = Router(scenario.goals, r, scenario.obstacles_x, scenario.obstacles_r, scenario.starts)
     start = time.perf_counter()
     for step in range(k):
+        goals = scenario.goals if router is None else router.goals(xs[step])
         ref = -0.5 * cfg["gamma"] * (xs[step] - goals)
         speed = cfg["speed_factor"] * np.linalg.norm(ref, axis=1)
         for i in range(n):
@@ -96,7 +105,7 @@ def simulate_orca(scenario: Scenario, steps: int | None = None, **settings: Any)
     wall = time.perf_counter() - start
     zeros = np.zeros((k, n))
     return Trajectory(
-        scenario=scenario, method="orca", params={f"orca_{key}": value for key, value in cfg.items()},
+        scenario=scenario, method="orca", params={**{f"orca_{key}": value for key, value in cfg.items()}, "orca_route": route},
         t=dt * np.arange(k + 1, dtype=float), x=xs, u=us, u_broadcast=us.copy(),
         Q=np.broadcast_to(np.eye(2), (k + 1, n, 2, 2)).copy(), theta=None, omega=np.zeros((k, n, 1)),
         delta=zeros.copy(), zeta=zeros.copy(), risk=zeros.copy(), fallback=np.zeros((k, n), dtype=bool), pose=None,

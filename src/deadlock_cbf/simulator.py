@@ -14,6 +14,7 @@ neighbours broadcast), then the dynamics are integrated:
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -29,10 +30,13 @@ from .limits import Limits, limit_rows
 from .movers import Mover, movers_at
 from .nominal import Nominal, nominal_from
 from .rotation import initial_rotation
+from .routing import Router
 from .safety_filter import SafetyFilter
 from .scenarios import Scenario
 from .sensing import gather, pressed_neighbours, sensed
 from .trajectory import Trajectory
+from .unicycle import controlled_points, unicycle_commands
+from .unicycle import unicycle_step as _unicycle_step
 
 __all__ = ["SimState", "World", "controlled_points", "initial_state", "initial_poses", "step", "advance", "simulate",
            "simulate_many", "Trajectory"]
@@ -77,11 +81,6 @@ def initial_state(scenario: Scenario, controller: Controller) -> SimState:
     )
 
 
-def controlled_points(pose: Array, l_: float) -> Array:
-    """The controlled points (..., 2) of unicycle poses (..., 3) = (p_x, p_y, φ): l ahead of the body centre."""
-    return pose[..., :2] + l_ * np.stack([np.cos(pose[..., 2]), np.sin(pose[..., 2])], axis=-1)
-
-
 def initial_poses(scenario: Scenario) -> Array | None:
     """Unicycles' body poses (N, 3) = (p_x, p_y, φ) at t = 0, facing their goals unless headings are given (the
     scenario gives the controlled points; the body centre sits l behind); None for single integrators."""
@@ -117,6 +116,11 @@ class World:
     movers: tuple[Mover, ...] = ()  #: the uncommanded agents (sensed as moving obstacles)
     mover_groups: NDArray[np.int_] | None = None  #: (P,)
     nominal: Nominal | None = None  #: a nominal controller: commands come from the safety filter
+    router: Router | None = None  #: the agents' routes round the static obstacles (``route: geodesic``), or None
+
+    def routed_goals(self, x: Array) -> Array:
+        """The goals (N, d) the controllers steer to at positions x (N, d): :mod:`deadlock_cbf.routing`."""
+        return self.goals if self.router is None else self.router.goals(x)
 
     def obstacles_at(self, t: float) -> tuple[Array, Array, Array, NDArray[np.int_] | None]:
         """Static obstacles and movers at time ``t``: centres (M + P, d), radii, velocities, groups."""
@@ -128,8 +132,9 @@ class World:
                 np.concatenate([np.zeros_like(self.obstacles_x), mu]), groups)
 
     @classmethod
-    def of(cls, scenarios: Sequence[Scenario]) -> World:
-        """The world of one scenario, or of several that share dt, dimension and dynamics."""
+    def of(cls, scenarios: Sequence[Scenario], route: str = "none") -> World:
+        """The world of one scenario, or of several that share dt, dimension and dynamics; ``route``: the
+        controller's ``route`` parameter (``geodesic``: the agents route round the static obstacles)."""
         first = scenarios[0]
         same = ("dt", "dynamics", "projection_distance", "unicycle_mapping", "dim", "nominal")
         for sc in scenarios[1:]:
@@ -138,7 +143,7 @@ class World:
                     raise ScenarioError(f"scenarios simulated together must share {attr}: {first.name!r} has "
                                         f"{getattr(first, attr)!r}, {sc.name!r} has {getattr(sc, attr)!r}")
         many = len(scenarios) > 1
-        return cls(
+        world = cls(
             goals=np.concatenate([sc.goals for sc in scenarios]) if many else first.goals,
             radii=np.concatenate([sc.control_radii for sc in scenarios]) if many else first.control_radii,
             obstacles_x=np.concatenate([sc.obstacles_x.reshape(-1, first.dim) for sc in scenarios]),
@@ -153,6 +158,12 @@ class World:
             mover_groups=np.repeat(np.arange(len(scenarios)), [len(sc.movers) for sc in scenarios]) if many else None,
             nominal=nominal_from(first.nominal, first.name),
         )
+        if route == "geodesic" and len(world.obstacles_r):
+            starts = np.concatenate([sc.starts for sc in scenarios])
+            router = Router(world.goals, world.radii, world.obstacles_x, world.obstacles_r, starts, world.groups,
+                            world.obstacle_groups, world.groups)
+            world = dataclasses.replace(world, router=router if router.active else None)
+        return world
 
 
 def _limits(scenarios: Sequence[Scenario]) -> Limits | None:
@@ -166,7 +177,7 @@ def _limits(scenarios: Sequence[Scenario]) -> Limits | None:
 def step(scenario: Scenario, state: SimState, controller: Controller) -> tuple[SimState, CommandBatch]:
     """Advance all agents by one step of ``scenario.dt``; returns the new state and the commands."""
     check_step_safety(scenario, controller.params)
-    return advance(World.of([scenario]), state, controller)
+    return advance(World.of([scenario], controller.params.route), state, controller)
 
 
 def advance(world: World, state: SimState, controller: Controller, channel: Channel | None = None,
@@ -180,8 +191,9 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     radii = world.radii
     ox, orad, ou, ogroups = world.obstacles_at(state.t)
     nb, ob = sensed(state.x, radii, p.sensing_radius, ox, orad, world.groups, ogroups)
-    args = (state.x, world.goals, radii, state.Q, state.u_last, nb, ob, ox, orad)
-    waiting = controller.waiting(state.x, world.goals, radii, state.u_last) if channel is None else None
+    goals = world.routed_goals(state.x)
+    args = (state.x, goals, radii, state.Q, state.u_last, nb, ob, ox, orad)
+    waiting = controller.waiting(state.x, goals, radii, state.u_last) if channel is None else None
     obs = gather(*args, obstacle_u=ou, waiting=waiting)
     if channel is not None:
         channel.receive(step)
@@ -224,41 +236,9 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     if channel is not None:
         soft = controller.formulation.soft_fallback
         channel.send(u_broadcast, cmd.risk, cmd.fallback if soft else None, cmd.u,
-                     controller.waiting(x, world.goals, radii, u_broadcast))
+                     controller.waiting(x, world.routed_goals(x), radii, u_broadcast))
     return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=u_broadcast, pose=pose, u_applied=cmd.u,
                     vw=vw, pressed=cmd.fallback.copy() if controller.formulation.soft_fallback else None), cmd
-
-
-def unicycle_commands(pose: Array, u: Array, l_: float, dt: float | None = None) -> Array:
-    """(v, ω_r) (N, 2) for single-integrator commands u (N, 2) of the controlled point l ahead of the body.
-
-    With ``dt=None``: the paper's near-identity diffeomorphism (Eq. 21), exact in continuous time,
-    (v, ω_r) = [[cos φ, sin φ], [−sin φ / l, cos φ / l]] u.
-    With a step ``dt`` [s]: its exact discrete-time counterpart for commands held over dt — with w = R(φ)ᵀu,
-    θ = 2 atan2(w₂, 2l/dt + w₁), ω_r = θ/dt, v = (θ/2)/sin(θ/2) · (cos(θ/2) w₁ + sin(θ/2) w₂) — under which the
-    controlled point moves exactly by dt·u, so the single-integrator CBF guarantees carry over unchanged.
-    Both agree to first order in dt.
-    """
-    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-    w1, w2 = c * u[:, 0] + s * u[:, 1], -s * u[:, 0] + c * u[:, 1]
-    if dt is None:
-        return np.stack([w1, w2 / l_], axis=1)
-    theta = 2.0 * np.arctan2(w2, 2.0 * l_ / dt + w1)
-    half = 0.5 * theta
-    sinc = np.where(np.abs(half) < 1e-12, 1.0, half / np.where(np.abs(half) < 1e-12, 1.0, np.sin(half)))
-    return np.stack([sinc * (np.cos(half) * w1 + np.sin(half) * w2), theta / dt], axis=1)
-
-
-def _unicycle_step(pose: Array, vw: Array, dt: float) -> Array:
-    """Exact integration of the unicycle for (v, ω_r) held over dt."""
-    v, w = vw[:, 0], vw[:, 1]
-    half = 0.5 * w * dt
-    sinc = np.sinc(half / np.pi)  # sin(half)/half, stable at 0
-    mid = pose[:, 2] + half
-    phi1 = pose[:, 2] + w * dt
-    dx = v * dt * sinc * np.cos(mid)
-    dy = v * dt * sinc * np.sin(mid)
-    return np.stack([pose[:, 0] + dx, pose[:, 1] + dy, phi1], axis=1)
 
 
 def _settled(scenario: Scenario, xs: Array, k: int) -> bool:
@@ -329,7 +309,7 @@ def _record(scenarios: list[Scenario], controller: Controller, k: int, progress:
                        controller.params.sensing_radius)
     for sc in scenarios:
         check_step_safety(sc, controller.params)
-    world = World.of(scenarios)
+    world = World.of(scenarios, controller.params.route)
     states = [initial_state(sc, controller) for sc in scenarios]
     state = states[0] if len(states) == 1 else SimState(
         t=0.0, x=np.concatenate([s.x for s in states]), Q=np.concatenate([s.Q for s in states]),

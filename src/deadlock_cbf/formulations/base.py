@@ -29,7 +29,7 @@ METHOD_CODE = {"clf-cbf": 0, "deadlock-resolution": 1, "adaptive": 2}
 
 #: parameters every formulation reads (the rest belong to one formulation each)
 COMMON_PARAMETERS = ("gamma", "alpha", "p", "q", "c", "steepness", "responsibility", "sensing_radius", "u_max",
-                     "margin", "formulation")
+                     "margin", "formulation", "route")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,210 @@
+"""Geodesic routing on the static obstacles: the goal an agent steers to while its own goal is out of sight.
+
+The CLF V_i = ‖x_i − g_i‖² (Eq. 7) is a navigation function only in open space: where a wall stands between an
+agent and its goal (a corridor's bend, the far side of a wall with a door, an arm of an intersection it was pushed
+into) its minimum over the free space is a local one at the wall, and no rotation of the goal by a bounded angle
+leads round a corner.  With ``route: geodesic`` every agent steers instead to its *routed goal*
+
+    g̃_i = λ_i g_i + (1 − λ_i) (x_i − d_i(x_i) ∇d_i(x_i) / ‖∇d_i(x_i)‖),   λ_i = clip((c_i/r_i − ρ_b)/(ρ_v − ρ_b), 0, 1),
+
+with the geodesic distance d_i(x) to g_i (the second term is the goal the length of the route ahead) and c_i the
+clearance of the segment x_i → g_i from the static obstacles: the goal itself where the segment clears them by
+ρ_v r_i, the route where it clears them by less than ρ_b r_i, continuous in between.  Every equation of the
+formulation then reads g̃_i for g_i: the CLF pulls along the route with the speed of the remaining route length,
+and where the goal is in sight (every scenario without obstacles in the way) nothing changes at all.
+
+The distance d_i is the geodesic distance to g_i over the free space of an agent of radius r_i — the cells of a grid
+(cell CELL·r_i) whose centre clears every obstacle by ρ_g r_i — computed by the fast marching method (scikit-fmm,
+second order) once per agent at the start; g̃_i follows the descent direction −∇d_i, interpolated multilinearly
+between cell centres, so it turns smoothly round corners (ρ_g < ρ_v < 1: the grid keeps a one-agent gap open; the
+routed goal is a direction, the CBF rows keep the agent safe).  Each agent plans alone, on the static map it is
+given — routing is decentralized like the rest of the controller; movers and other agents are not on the map.
+Shapes: agent axis first, x (N, d) with d = 2 or 3, lengths in the scenario's unit.
+"""
+
+from __future__ import annotations
+
+from itertools import product
+
+import numpy as np
+import skfmm
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+from numpy.typing import NDArray
+
+__all__ = ["Router", "segment_clearance"]
+
+Array = NDArray[np.float64]
+
+CELL = 0.25  #: grid cell [radii]
+GRID_CLEARANCE = 0.5  #: ρ_g: a cell is free where its centre clears every obstacle by ρ_g r
+SIGHT_CLEARANCE = 0.9  #: ρ_v: the goal is in sight where the straight segment clears every obstacle by ρ_v r
+BLEND_CLEARANCE = 0.6  #: ρ_b: below this clearance of the segment [radii] the route alone, the goal not at all
+WALL = 4.0  #: obstacles on the route's map: clusters whose extent exceeds WALL radii (walls, not posts)
+MAX_CELLS = 250_000  #: the grid's cell count bound; a larger map gets coarser cells
+
+
+def segment_clearance(a: Array, b: Array, centres: Array, radii: Array) -> Array:
+    """Smallest distance (N,) from the segments a → b (N, d) to the surfaces of the discs (centres (M, d), radii
+    (M,)); +inf without discs."""
+    if len(radii) == 0:
+        return np.full(len(a), np.inf)
+    ab = b - a
+    t = np.einsum("nmd,nd->nm", centres[None] - a[:, None], ab) / np.maximum(np.einsum("nd,nd->n", ab, ab), 1e-300)[
+        :, None]
+    nearest = a[:, None] + np.clip(t, 0.0, 1.0)[..., None] * ab[:, None]
+    return (np.linalg.norm(centres[None] - nearest, axis=-1) - radii[None]).min(axis=1)
+
+
+class _Field:
+    """Geodesic distance fields to K goals on one grid: values and gradients at the cell centres."""
+
+    def __init__(self, ox: Array, orad: Array, radius: float, goals: Array, points: Array) -> None:
+        d = goals.shape[1]
+        pad = 4.0 * radius
+        lo = np.minimum(points.min(axis=0), (ox - orad[:, None]).min(axis=0)) - pad
+        hi = np.maximum(points.max(axis=0), (ox + orad[:, None]).max(axis=0)) + pad
+        self.cell = max(CELL * radius, float(np.prod(hi - lo) / MAX_CELLS) ** (1.0 / d))
+        self.shape = tuple(int(v) for v in np.maximum(np.ceil((hi - lo) / self.cell), 2))
+        self.lo = lo + 0.5 * self.cell  # the first cell's centre
+        axes = [self.lo[k] + self.cell * np.arange(self.shape[k]) for k in range(d)]
+        blocked = np.zeros(self.shape, dtype=bool)
+        for c, r in zip(ox, orad + GRID_CLEARANCE * radius):  # the cells within ρ_g r of each obstacle
+            first = np.maximum(np.floor((c - r - self.lo) / self.cell).astype(int), 0)
+            last = np.minimum(np.ceil((c + r - self.lo) / self.cell).astype(int) + 1, self.shape)
+            if np.any(last <= first):
+                continue
+            box = np.meshgrid(*(axes[k][first[k]:last[k]] - c[k] for k in range(d)), indexing="ij")
+            blocked[tuple(slice(a, b) for a, b in zip(first, last))] |= sum(v**2 for v in box) < r * r
+        centres = np.meshgrid(*axes, indexing="ij")
+        self.value = np.empty((len(goals), *self.shape))
+        self.grad = np.empty((len(goals), *self.shape, d))
+        for k, g in enumerate(goals):  # zero level set: a sphere of one cell about the goal
+            phi = np.sqrt(sum((c - gk) ** 2 for c, gk in zip(centres, g))) - self.cell
+            field = skfmm.distance(np.ma.MaskedArray(phi, blocked & (phi > 0)), dx=self.cell, order=2)
+            value = np.ma.filled(field.astype(float), np.inf) + self.cell  # the distance from the sphere, + its radius
+            value[phi <= 0] = np.maximum(phi[phi <= 0] + self.cell, 0.0)  # inside the sphere: the distance itself
+            self.value[k] = value
+            self.grad[k] = np.stack(_gradient(value, self.cell), axis=-1)
+
+    def at(self, k: NDArray[np.int_], x: Array) -> tuple[Array, Array]:
+        """Distance (n,) and gradient (n, d) of fields ``k`` (n,) at ``x`` (n, d), multilinear over the cells
+        around x that are reachable (inf distance where none is)."""
+        d = x.shape[1]
+        s = np.clip((x - self.lo) / self.cell, 0.0, np.array(self.shape) - 1.000001)
+        base = np.floor(s).astype(int)
+        frac = s - base
+        value, grad, weight = np.zeros(len(k)), np.zeros((len(k), d)), np.zeros(len(k))
+        for corner in product((0, 1), repeat=d):
+            idx = tuple(base[:, j] + corner[j] for j in range(d))
+            w = np.prod(np.where(np.array(corner), frac, 1.0 - frac), axis=1)
+            v = self.value[(k, *idx)]
+            ok = np.isfinite(v)
+            w = np.where(ok, w, 0.0)
+            value += w * np.where(ok, v, 0.0)
+            grad += w[:, None] * np.where(ok[:, None], self.grad[(k, *idx)], 0.0)
+            weight += w
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(weight > 1e-12, value / weight, np.inf), grad / np.maximum(weight, 1e-12)[:, None]
+
+
+def _gradient(value: Array, cell: float) -> list[Array]:
+    """∂value/∂x_k at every cell: central differences, one-sided next to unreachable cells (zero if isolated)."""
+    out = []
+    for axis in range(value.ndim):
+        ahead, behind = np.full_like(value, np.inf), np.full_like(value, np.inf)
+        body = [slice(None)] * value.ndim
+        body[axis] = slice(0, -1)
+        tail = list(body)
+        tail[axis] = slice(1, None)
+        ahead[tuple(body)] = value[tuple(tail)]
+        behind[tuple(tail)] = value[tuple(body)]
+        fa, fb, f0 = np.isfinite(ahead), np.isfinite(behind), np.isfinite(value)
+        with np.errstate(invalid="ignore"):
+            g = np.where(fa & fb, (ahead - behind) / (2 * cell),
+                         np.where(fa, (ahead - value) / cell, np.where(fb, (value - behind) / cell, 0.0)))
+        out.append(np.where(f0, g, 0.0))
+    return out
+
+
+def walls(ox: Array, orad: Array, radius: float) -> NDArray[np.bool_]:
+    """Which obstacles (M,) are on the route's map of an agent of ``radius``: those of a cluster — discs closer than
+    2ρ_g r, through which the agent's grid has no way — whose bounding box has a diagonal over WALL·r.  Smaller
+    clusters (posts, single discs of the agent's size) are left to the local controller, which turns round them."""
+    if len(orad) == 0:
+        return np.zeros(0, dtype=bool)
+    reach = 2.0 * orad.max() + 2.0 * GRID_CLEARANCE * radius
+    pairs = cKDTree(ox).query_pairs(reach, output_type="ndarray")
+    if len(pairs):
+        gap = np.linalg.norm(ox[pairs[:, 0]] - ox[pairs[:, 1]], axis=1) - orad[pairs[:, 0]] - orad[pairs[:, 1]]
+        pairs = pairs[gap < 2.0 * GRID_CLEARANCE * radius]
+    m = len(orad)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])) if len(pairs) else ([], ([], [])),
+                       shape=(m, m))
+    count, label = connected_components(graph, directed=False)
+    keep = np.zeros(m, dtype=bool)
+    for c in range(count):
+        members = label == c
+        lo = (ox[members] - orad[members, None]).min(axis=0)
+        hi = (ox[members] + orad[members, None]).max(axis=0)
+        keep[members] = np.linalg.norm(hi - lo) > WALL * radius
+    return keep
+
+
+class Router:
+    """The routed goals g̃ (module docstring) of N agents on their static maps.
+
+    Args:
+        goals: (N, d) goals.  radii: (N,) agent radii.  obstacles_x: (M, d), obstacles_r: (M,) the static map.
+        points: (P, d) points the grid must also cover (e.g. the starts): it spans them, the goals and the map,
+            padded by 4 radii (outside it an agent steers by the nearest cell).
+        groups: (N,) the map group of each agent, obstacle_groups (M,) of each obstacle and point_groups (P,) of
+            each point (several scenarios batched: an agent routes on its own scenario's map); None: one map.
+    """
+
+    def __init__(self, goals: Array, radii: Array, obstacles_x: Array, obstacles_r: Array, points: Array | None = None,
+                 groups: NDArray[np.int_] | None = None, obstacle_groups: NDArray[np.int_] | None = None,
+                 point_groups: NDArray[np.int_] | None = None) -> None:
+        self.goals_ = np.asarray(goals, dtype=float)
+        self.radii = np.asarray(radii, dtype=float)
+        d = self.goals_.shape[1]
+        self.groups = np.zeros(len(self.radii), dtype=int) if groups is None else np.asarray(groups)
+        ogroups = np.zeros(len(obstacles_r), dtype=int) if obstacle_groups is None else np.asarray(obstacle_groups)
+        pts = np.zeros((0, d)) if points is None else np.asarray(points, dtype=float).reshape(-1, d)
+        pgroups = np.zeros(len(pts), dtype=int) if point_groups is None else np.asarray(point_groups)
+        self._plans: list[tuple[NDArray[np.int_], Array, Array, _Field]] = []  # per (map group, radius)
+        for g in np.unique(self.groups):
+            ox, orad = obstacles_x[ogroups == g], obstacles_r[ogroups == g]
+            if len(orad) == 0:
+                continue
+            cover = np.concatenate([self.goals_[self.groups == g], pts[pgroups == g]])
+            for radius in np.unique(self.radii[self.groups == g]):
+                agents = np.flatnonzero((self.groups == g) & (self.radii == radius))
+                on_map = walls(ox, orad, float(radius))
+                if on_map.any():
+                    wx, wr = ox[on_map], orad[on_map]
+                    self._plans.append((agents, wx, wr, _Field(wx, wr, float(radius), self.goals_[agents], cover)))
+
+    @property
+    def active(self) -> bool:
+        """Whether any agent has obstacles on its map (otherwise g̃ = g always)."""
+        return bool(self._plans)
+
+    def goals(self, x: Array) -> Array:
+        """The routed goals g̃ (N, d) at the agents' positions ``x`` (N, d)."""
+        out = self.goals_.copy()
+        for agents, ox, orad, field in self._plans:
+            xa = x[agents]
+            clearance = segment_clearance(xa, self.goals_[agents], ox, orad) / self.radii[agents]
+            rows = np.flatnonzero(clearance < SIGHT_CLEARANCE)
+            if len(rows) == 0:
+                continue
+            dist, grad = field.at(rows, xa[rows])
+            norm = np.linalg.norm(grad, axis=1)
+            ok = np.isfinite(dist) & (norm > 1e-9)
+            rows, sel = rows[ok], agents[rows[ok]]
+            routed = x[sel] - (dist[ok] / norm[ok])[:, None] * grad[ok]
+            sight = np.clip((clearance[rows] - BLEND_CLEARANCE) / (SIGHT_CLEARANCE - BLEND_CLEARANCE), 0.0, 1.0)
+            out[sel] = sight[:, None] * self.goals_[sel] + (1.0 - sight[:, None]) * routed
+        return out

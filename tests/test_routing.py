@@ -1,0 +1,148 @@
+"""Geodesic routing (deadlock_cbf.routing): the routed goal is the goal wherever it is in sight, the length of the
+shortest path round the obstacles otherwise, and it takes agents round corners that trap the straight-line CLF."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from conftest import random_params
+from deadlock_cbf import Controller, InvalidParameterError, Params, compute_metrics, preset, simulate
+from deadlock_cbf.agent import Agent
+from deadlock_cbf.classes import bent_corridor, wall
+from deadlock_cbf.routing import GRID_CLEARANCE, WALL, Router, segment_clearance, walls
+from deadlock_cbf.scenarios import Scenario
+
+
+def _fence(scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """A wall of discs (radius 0.5) along x = 0 from y = −20 to y = 3, in units of ``scale``."""
+    ox = wall([0.0, -20.0], [0.0, 3.0]) * scale
+    return ox, np.full(len(ox), 0.5 * scale)
+
+
+def _around_the_end(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius: float) -> float:
+    """Length of the shortest path from a to b round the disc (c, radius) over its top (a, b below and either side)."""
+    ca, cb = a - c, b - c
+    da, db = np.linalg.norm(ca), np.linalg.norm(cb)
+    gap = math.atan2(ca[0], -ca[1]) - math.atan2(cb[0], -cb[1])  # the angle between them through the bottom
+    arc = 2 * math.pi - abs(gap) - math.acos(radius / da) - math.acos(radius / db)
+    return math.sqrt(da**2 - radius**2) + math.sqrt(db**2 - radius**2) + radius * arc
+
+
+def test_segment_clearance_against_points():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(5, 2)), rng.normal(size=(5, 2))
+    c, r = rng.normal(size=(7, 2)), rng.uniform(0.1, 0.3, 7)
+    t = np.linspace(0, 1, 20001)
+    dense = a[:, None] + t[None, :, None] * (b - a)[:, None]
+    brute = (np.linalg.norm(dense[:, :, None] - c[None, None], axis=-1) - r).min(axis=(1, 2))
+    np.testing.assert_allclose(segment_clearance(a, b, c, r), brute, atol=1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(0.2, 3.0), st.floats(-4.0, 4.0), st.floats(-4.0, 4.0))
+def test_goal_in_sight_is_the_goal_exactly(scale, y0, y1):
+    """Where the segment to the goal clears the map, the routed goal is the goal (nothing changes)."""
+    ox, orad = _fence(scale)
+    goals = np.array([[-3.0 * scale, y1 * scale]])
+    router = Router(goals, np.array([0.7 * scale]), ox, orad)
+    x = np.array([[-8.0 * scale, y0 * scale]])
+    np.testing.assert_array_equal(router.goals(x), goals)
+
+
+@pytest.mark.parametrize("scale", [0.1, 1.0, 4.0])
+def test_routed_goal_is_the_shortest_path_length_ahead(scale):
+    """Behind the fence the routed goal lies the geodesic distance ahead, pointing round the fence's end."""
+    ox, orad = _fence(scale)
+    r = 0.8 * scale
+    a, b = np.array([-6.0, -1.0]) * scale, np.array([5.0, 0.5]) * scale
+    router = Router(b[None], np.array([r]), ox, orad, points=a[None])
+    g = router.goals(a[None])[0]
+    exact = _around_the_end(a, b, ox[-1], orad[-1] + GRID_CLEARANCE * r)
+    assert np.linalg.norm(g - a) == pytest.approx(exact, rel=0.03)
+    heading = (g - a) / np.linalg.norm(g - a)
+    tangent = ox[-1] - a  # the direction to the fence's end, turned out to its tangent
+    assert heading[1] > 0 and np.arctan2(heading[1], heading[0]) > np.arctan2(tangent[1], tangent[0]) - 0.05
+
+
+def _behind_the_fence(scale: float, flip: float) -> Scenario:
+    ox, orad = _fence(scale)
+    ox = ox * [1.0, flip]
+    return Scenario(name="fence", starts=np.array([[-6.0, -2.0 * flip]]) * scale,
+                    goals=np.array([[6.0, -2.0 * flip]]) * scale, radii=np.array([scale]), obstacles_x=ox,
+                    obstacles_r=orad, steps=1200)
+
+
+@pytest.mark.parametrize("method", ["clf-cbf", "deadlock-resolution", "adaptive"])
+@pytest.mark.parametrize("scale, flip", [(0.1, 1.0), (1.0, -1.0), (3.0, 1.0)])
+def test_routing_leads_round_the_fence_the_straight_line_stops_at(method, scale, flip):
+    sc = _behind_the_fence(scale, flip)
+    p = random_params(np.random.default_rng(11), "roundabout")
+    routed = compute_metrics(simulate(sc, Controller(method, p), stop_when_settled=True))
+    assert routed["all_reached"] and routed["collisions"] == 0
+    if method == "clf-cbf":  # the straight line stops at the fence (the roundabout's escape may get round it)
+        straight = simulate(sc, Controller(method, p.replace(route="none")), stop_when_settled=True)
+        assert not compute_metrics(straight)["all_reached"]
+
+
+@pytest.mark.parametrize("method", ["clf-cbf", "adaptive"])
+def test_one_agent_round_a_bend(method):
+    sc = bent_corridor(8, seed=4)
+    alone = Scenario(name="bend", starts=sc.starts[:1], goals=sc.goals[:1], radii=sc.radii[:1],
+                     obstacles_x=sc.obstacles_x, obstacles_r=sc.obstacles_r, steps=1500, params=sc.params)
+    m = compute_metrics(simulate(alone, Controller(method, Params(**sc.params)), stop_when_settled=True))
+    assert m["all_reached"] and m["collisions"] == 0
+
+
+def test_agents_route_like_the_simulator():
+    """Agents on either side of the fence driven through their own Agent with the static map reproduce simulate()
+    (their routed goals and commands), and the routes matter (the goals are hidden)."""
+    ox, orad = _fence()
+    sc = Scenario(name="fence", starts=np.array([[-6.0, -2.0], [6.0, -5.0]]), goals=np.array([[6.0, -2.5], [-6.0, -5.5]]),
+                  radii=np.array([1.0, 0.8]), obstacles_x=ox, obstacles_r=orad, steps=200)
+    p = random_params(np.random.default_rng(5), "roundabout")
+    ctl = Controller("adaptive", p)
+    steps = 200
+    traj = simulate(sc, ctl, steps=steps)
+    workspace = np.concatenate([sc.starts, sc.goals])
+    agents = [Agent(ctl, goal=g, radius=r, static_map=(sc.obstacles_x, sc.obstacles_r), workspace=workspace)
+              for g, r in zip(sc.goals, sc.radii)]
+    x = sc.starts.astype(float).copy()
+    hidden = 0
+    for k in range(steps):
+        sent = [a.broadcast(xi) for a, xi in zip(agents, x)]
+        hidden += sum(not np.allclose(a.routed_goal(xi), a.goal) for a, xi in zip(agents, x))
+        u = np.array([a.step(x[i], [s for j, s in enumerate(sent) if j != i], sc.dt, obstacle_x=sc.obstacles_x,
+                             obstacle_radius=sc.obstacles_r).u for i, a in enumerate(agents)])
+        x = x + sc.dt * u
+        np.testing.assert_allclose(u, traj.u[k], atol=1e-10, err_msg=f"step {k}")
+    assert hidden > 50
+
+
+def test_walls_are_on_the_map_posts_are_not():
+    """Clusters longer than WALL radii (a fence, discs too close for the agent to pass between) are routed round;
+    a post of the agent's size, or a row of posts it fits between, is left to the local controller."""
+    rng = np.random.default_rng(2)
+    r = rng.uniform(0.5, 2.0)
+    ox, orad = _fence(r)
+    assert walls(ox, orad, r).all()
+    posts = np.array([[0.0, 0.0], [3.0 * r, 0.0], [6.0 * r, 0.0]])  # a 2r-wide way between posts of radius r/2
+    assert not walls(posts, np.full(3, 0.5 * r), r).any()
+    big, edge = np.array([[0.0, 0.0]]), WALL * r / (2.0 * math.sqrt(2.0))  # a disc's box diagonal is 2√2 R
+    assert walls(big, np.array([1.02 * edge]), r).all() and not walls(big, np.array([0.98 * edge]), r).any()
+    router = Router(np.array([[5.0 * r, 0.0]]), np.array([r]), posts, np.full(3, 0.5 * r))
+    assert not router.active
+
+
+def test_route_parameter():
+    assert preset("paper").route == "none" and preset("roundabout").route == "geodesic"
+    with pytest.raises(InvalidParameterError, match="route must be one of"):
+        Params(route="astar")
+    from deadlock_cbf import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="static_map"):
+        Agent(Controller(), goal=[1.0, 0.0], radius=1.0, static_map=[[0.0, 0.0]])  # type: ignore[arg-type]
