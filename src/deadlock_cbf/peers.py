@@ -8,7 +8,8 @@ The comparison is like for like: ORCA's preferred velocity is the nominal rule o
 u_ref = −(γ/2)(x − g) (what the CLF-QP commands in free flight), its speed is capped at ``speed_factor``·‖u_ref‖
 (1.5 by default), time horizon 2 s, obstacle time horizon 1 s, neighbour distance 8 radii, 12 neighbours, and disc
 obstacles become circumscribed 12-gons (so ORCA's obstacles contain ours); with ``route="geodesic"`` (the
-library's default) g is the same routed goal the library's agents steer to (:mod:`deadlock_cbf.routing`).  ORCA lets discs overlap (it avoids
+library's default) g is the same routed goal the library's agents steer to (:mod:`deadlock_cbf.routing`).
+ORCA lets discs overlap (it avoids
 collisions only up to its linear-program relaxation); the metrics count it.  RVO2 computes in single precision
 (positions to ≈ 1e-7 relative).
 """
@@ -105,7 +106,8 @@ def simulate_orca(scenario: Scenario, steps: int | None = None, route: str = "ge
     wall = time.perf_counter() - start
     zeros = np.zeros((k, n))
     return Trajectory(
-        scenario=scenario, method="orca", params={**{f"orca_{key}": value for key, value in cfg.items()}, "orca_route": route},
+        scenario=scenario, method="orca",
+        params={**{f"orca_{key}": value for key, value in cfg.items()}, "orca_route": route},
         t=dt * np.arange(k + 1, dtype=float), x=xs, u=us, u_broadcast=us.copy(),
         Q=np.broadcast_to(np.eye(2), (k + 1, n, 2, 2)).copy(), theta=None, omega=np.zeros((k, n, 1)),
         delta=zeros.copy(), zeta=zeros.copy(), risk=zeros.copy(), fallback=np.zeros((k, n), dtype=bool), pose=None,

@@ -28,10 +28,10 @@ from itertools import product
 
 import numpy as np
 import skfmm
+from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
-from numpy.typing import NDArray
 
 __all__ = ["Router", "segment_clearance"]
 
