@@ -103,7 +103,8 @@ def test_agents_route_like_the_simulator():
     (their routed goals and commands), and the routes matter (the goals are hidden)."""
     ox, orad = _fence()
     sc = Scenario(name="fence", starts=np.array([[-6.0, -2.0], [6.0, -5.0]]),
-                  goals=np.array([[6.0, -2.5], [-6.0, -5.5]]), radii=np.array([1.0, 0.8]), obstacles_x=ox, obstacles_r=orad, steps=200)
+                  goals=np.array([[6.0, -2.5], [-6.0, -5.5]]), radii=np.array([1.0, 0.8]), obstacles_x=ox,
+                  obstacles_r=orad, steps=200)
     p = random_params(np.random.default_rng(5), "roundabout")
     ctl = Controller("adaptive", p)
     steps = 200

@@ -143,7 +143,8 @@ class Agent:
                                                                     obstacle_u)
         x = as_array("x", x, self.goal.shape)
         return Observation(  # the Observation validates and converts every array
-            x=x, goal=self.routed_goal(x), radius=self.radius, Q=self.Q, u_last=self.u_broadcast,  # type: ignore[arg-type]
+            x=x, goal=self.routed_goal(x), radius=self.radius, Q=self.Q,
+            u_last=self.u_broadcast,
             neighbor_x=np.array([b.x for b in nb], dtype=float).reshape(-1, d),
             neighbor_radius=np.array([b.radius for b in nb], dtype=float),
             neighbor_u=np.array([b.u for b in nb], dtype=float).reshape(-1, d),

@@ -97,13 +97,13 @@ class _Field:
         frac = s - base
         value, grad, weight = np.zeros(len(k)), np.zeros((len(k), d)), np.zeros(len(k))
         for corner in product((0, 1), repeat=d):
-            idx = tuple(base[:, j] + corner[j] for j in range(d))
+            idx = (k, *(base[:, j] + corner[j] for j in range(d)))
             w = np.prod(np.where(np.array(corner), frac, 1.0 - frac), axis=1)
-            v = self.value[(k, *idx)]
+            v = self.value[idx]
             ok = np.isfinite(v)
             w = np.where(ok, w, 0.0)
             value += w * np.where(ok, v, 0.0)
-            grad += w[:, None] * np.where(ok[:, None], self.grad[(k, *idx)], 0.0)
+            grad += w[:, None] * np.where(ok[:, None], self.grad[idx], 0.0)
             weight += w
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(weight > 1e-12, value / weight, np.inf), grad / np.maximum(weight, 1e-12)[:, None]
