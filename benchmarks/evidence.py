@@ -35,7 +35,7 @@ from deadlock_cbf.sweep import make_executor, parse_sweep, run_sweep
 SWEEP = Path(__file__).with_name("evidence.yaml")
 #: the sweep's variants under the names of the evidence table
 FORMULATIONS = {"roundabout": "roundabout", "roundabout clf_mode=track": "roundabout track", "paper": "paper",
-                "peer": "peer"}
+                "peer": "peer", "roundabout route=none": "roundabout no route"}
 
 
 def load(quick: bool, only: str | None):  # noqa: ANN201
@@ -127,13 +127,15 @@ def side_by_side(table: dict) -> list[str]:
     """One row per case: the default formulation's three methods, its `track` variant and ORCA — instances with
     every agent home, the median of the slowest agent's time to goal, and its ratio to ORCA's median."""
     cases = dict.fromkeys(k.split(" | ")[0] for k in table)
-    lines = ["| case | adaptive | deadlock-resolution | clf-cbf | adaptive, `clf_mode: track` | ORCA |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| case | adaptive | deadlock-resolution | clf-cbf | adaptive, `clf_mode: track` | ORCA | "
+             "adaptive / deadlock-resolution, `route: none` |", "|---|---|---|---|---|---|---|"]
     for c in cases:
         orca = table.get(f"{c} | peer | orca")
         cells = [_cell(table.get(f"{c} | roundabout | {m}"), orca) for m in reversed(METHODS)]
+        plain = [table.get(f"{c} | roundabout no route | {m}") for m in ("adaptive", "deadlock-resolution")]
+        unrouted = " / ".join(_cell(v, orca) for v in plain) if any(plain) else "–"
         lines.append(f"| {c} | " + " | ".join([*cells, _cell(table.get(f"{c} | roundabout track | adaptive"), orca),
-                                                _cell(orca)]) + " |")
+                                                _cell(orca), unrouted]) + " |")
     return lines
 
 

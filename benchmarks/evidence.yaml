@@ -70,7 +70,19 @@ runs:
       - {builtin: dense-crowd, agents: 100, label: dense crowd N=100 (20 %)}
       - {builtin: mixed-crowd, agents: 40, label: mixed radii N=40 (15 %)}
       - {builtin: crowd-3d, agents: 30, label: 3D crowd N=30 (5 %)}
+      - {builtin: fence, agents: 8, label: fence N=8 (goals behind a wall)}
+      - {builtin: obstacle-field, agents: 20, label: obstacle field N=20 (posts and short walls)}
     seeds: [1, 2, 3, 4, 5]
     symmetric: false
     steps: 3000
   - {<<: *classes, methods: [adaptive, deadlock-resolution, clf-cbf], params: {clf_mode: track}}
+  # the classes with walls once more without routing (route: none), to measure what the routes do
+  - <<: *classes
+    scenarios:
+      - {builtin: gap, agents: 6, label: gap N=6}
+      - {builtin: bent-corridor, agents: 8, label: bent corridor N=8 (two-way)}
+      - {builtin: intersection, agents: 12, label: intersection N=12}
+      - {builtin: fence, agents: 8, label: fence N=8 (goals behind a wall)}
+      - {builtin: obstacle-field, agents: 20, label: obstacle field N=20 (posts and short walls)}
+    methods: [adaptive, deadlock-resolution]
+    params: {route: none}

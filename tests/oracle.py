@@ -18,6 +18,8 @@ from deadlock_cbf.params import Params
 from deadlock_cbf.qp import QPBatch, RowLayout
 from deadlock_cbf.rotation import hat, o_operator, rot2
 
+ROOM = 1.5  #: how far [radii] an agent at its goal moves it for waiting neighbours (roundabout.ROOM)
+
 D_TOL = 1e-10
 RISK_FLOOR = 1e-9
 
@@ -198,7 +200,16 @@ def roundabout_build(p: Params, method: str, obs):
     w = np.where(obs.mask, np.exp(-np.maximum(h_scaled, 0.0)), 0.0)
     static = obs.other_static & obs.mask
     # give way: a waiting neighbour close by reopens the gate of an agent at its goal
-    gate = np.maximum(gate, np.where(static, 0.0, w * obs.waiting_array()).max(axis=1, initial=0.0))
+    ww = np.where(static, 0.0, w * obs.waiting_array())
+    own = gate
+    gate = np.maximum(gate, ww.max(axis=1, initial=0.0))
+    # make room: near its own goal the agent moves its goal away from the waiting neighbours, ≤ ROOM radii
+    diff = obs.x[:, None, :] - obs.other_x
+    dist = np.linalg.norm(diff, axis=-1)
+    push = np.einsum("nk,nkd->nd", ww, diff / np.where(dist > 0, dist, 1.0)[..., None])
+    room = ROOM * obs.radius * (1.0 - own) / np.maximum(1.0, np.linalg.norm(push, axis=1))
+    room = room * (method != "clf-cbf")  # plain CLF-CBF does not move its goal
+    goal = obs.goal + room[:, None] * push
     speed = np.linalg.norm(obs.u_last, axis=1)
     stall = np.exp(-((speed / (p.stall_speed * p.gamma * obs.radius)) ** 2)) * gate
     w_agents = np.where(static, 0.0, w).max(axis=1, initial=0.0)
@@ -232,10 +243,10 @@ def roundabout_build(p: Params, method: str, obs):
     if d == 2:
         Q, axis = rot2(theta), None
     else:
-        axis = _axis(obs.x, obs.goal)
+        axis = _axis(obs.x, goal)
         K = hat(axis, 3)
         Q = np.eye(3) + np.sin(theta)[:, None, None] * K + (1.0 - np.cos(theta))[:, None, None] * (K @ K)
-    c = rotated_clf(obs.x, obs.goal, Q, centroid)
+    c = rotated_clf(obs.x, goal, Q, centroid)
     s = 1.0 / obs.radius
     c = CLF(c.V * s, c.grad_V * s[:, None], c.Vq * s, c.grad_Vq * s[:, None], c.dVq_domega * s[:, None],
             c.hess_Vq, c.dgrad_domega)
@@ -251,7 +262,7 @@ def roundabout_build(p: Params, method: str, obs):
     A[:, 0, d], A[:, 1, d], A[:, 2, d], A[:, 3, d] = 1.0, -1.0, 1.0, -1.0
     A[:, 4:4 + d, :d] = np.eye(d)
     A[:, 4 + d:, :d] = -np.eye(d)
-    u_cap = p.speed_factor * p.gamma * np.maximum(np.linalg.norm(obs.x - obs.goal, axis=1), obs.radius)
+    u_cap = p.speed_factor * p.gamma * np.maximum(np.linalg.norm(obs.x - goal, axis=1), obs.radius)
     upper = np.maximum(p.kappa_theta * (cap - sense * theta), -p.omega_max)
     lower = np.maximum(p.kappa_theta * sense * theta, -p.omega_max)
     b = np.concatenate([np.stack([np.full(n, p.omega_max), np.full(n, p.omega_max),

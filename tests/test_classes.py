@@ -9,7 +9,8 @@ from deadlock_cbf import Controller, builtin, compute_metrics, preset, simulate
 from deadlock_cbf.errors import ScenarioError
 
 CLASSES = {"gap": (2, 7), "corridor": (2, 9), "bent-corridor": (3, 8), "intersection": (4, 12),
-           "dense-crowd": (10, 40), "mixed-crowd": (10, 30), "platoons": (2, 18), "crowd-3d": (5, 20)}
+           "dense-crowd": (10, 40), "mixed-crowd": (10, 30), "platoons": (2, 18), "crowd-3d": (5, 20),
+           "fence": (2, 10), "obstacle-field": (6, 30)}
 
 
 @pytest.mark.parametrize("name", CLASSES)
@@ -22,7 +23,7 @@ def test_classes_are_valid_for_sizes_and_seeds(name, seed):
         assert not np.allclose(sc.starts, other.starts) or not np.allclose(sc.goals, other.goals)
 
 
-@pytest.mark.parametrize("name", ["gap", "intersection", "dense-crowd"])
+@pytest.mark.parametrize("name", ["gap", "intersection", "dense-crowd", "obstacle-field"])
 def test_classes_run_safely(name):
     sc = builtin(name, None, 3)
     traj = simulate(sc, Controller("adaptive", preset("roundabout").replace(**sc.params)), steps=60)
@@ -34,7 +35,17 @@ def test_class_errors():
         builtin("intersection", 6, 1)
     with pytest.raises(ScenarioError, match="even number"):
         builtin("platoons", 5, 1)
+    with pytest.raises(ScenarioError, match="even number"):
+        builtin("fence", 3, 1)
     with pytest.raises(ScenarioError, match="lower the density"):
         from deadlock_cbf.classes import dense_crowd
 
         dense_crowd(50, 1, fraction=0.9)
+
+
+def test_agents_start_and_end_clear_of_the_obstacle_field():
+    for seed in range(4):
+        sc = builtin("obstacle-field", 12, seed)
+        for pts in (sc.starts, sc.goals):
+            gaps = np.linalg.norm(pts[:, None] - sc.obstacles_x[None], axis=-1) - sc.obstacles_r - sc.radii[:, None]
+            assert gaps.min() > 0.1

@@ -182,7 +182,8 @@ def test_obstacle_swap_with_single_integrators():
 def test_an_agent_at_its_goal_gives_way_to_a_waiting_neighbour(seed, scale, gap):
     """Agent 0 sits at its goal next to agent 1, stalled far from its own: 1 broadcasts waiting s_1 = its stall
     factor, and 0's gate reopens to w_01 · s_1 — always-on resolution gets ζ_0 = w_01 · max(gate_0, w_01 s_1) and
-    0 turns its goal (ω_0 > 0); without the broadcast 0 holds its place (ζ_0 = 0, ω_0 = 0)."""
+    0 turns its goal (ω_0 > 0) and moves it away from 1 (it steps away); without the broadcast 0 holds its place
+    (ζ_0 = 0, ω_0 = 0, u_0 = 0)."""
     from conftest import random_params
     from deadlock_cbf.sensing import observe
 
@@ -207,6 +208,13 @@ def test_an_agent_at_its_goal_gives_way_to_a_waiting_neighbour(seed, scale, gap)
     assert giving.omega[0, 0] > 0.0
     adaptive = Controller("adaptive", p).command_batch(observe(x, g, r, Q, u, waiting=s))
     assert adaptive.zeta[0] > 0.0
+    # make room: both resolution methods step away from the waiting neighbour; without the broadcast 0 stays;
+    # plain clf-cbf ignores the broadcast
+    assert np.all(held.u[0] == 0.0)
+    for cmd in (giving, adaptive):
+        assert cmd.u[0] @ -e > 0.1 * p.gamma * r[0]
+    plain = Controller("clf-cbf", p).command_batch(observe(x, g, r, Q, u, waiting=s))
+    assert np.all(plain.u[0] == 0.0)
 
 
 @settings(max_examples=15, deadline=None)

@@ -166,6 +166,9 @@ BUILTINS: dict[str, Builtin] = {
     "mixed-crowd": Builtin("random crowd of radii 0.4-1.0 at 15 % area fraction", classes.mixed_crowd, 40,
                            seeded=True),
     "platoons": Builtin("two square platoons crossing at right angles", classes.platoons, 18, seeded=True),
+    "fence": Builtin("N agents swapping sides of a long wall, round its one end", classes.fence, 8, seeded=True),
+    "obstacle-field": Builtin("random starts and goals among posts and short walls", classes.obstacle_field, 20,
+                              seeded=True),
     "crowd-3d": Builtin("random 3D crowd at 5 % volume fraction", classes.crowd_3d, 30, seeded=True),
 }
 

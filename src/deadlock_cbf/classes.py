@@ -15,7 +15,7 @@ from .errors import ScenarioError
 from .scenarios import Scenario
 
 __all__ = ["gap", "corridor", "bent_corridor", "intersection", "dense_crowd", "mixed_crowd", "platoons", "crowd_3d",
-           "wall"]
+           "fence", "obstacle_field", "wall"]
 
 WALL_R = 0.5  #: radius of a wall disc
 WALL_STEP = 0.6  #: spacing of wall discs along a wall
@@ -125,12 +125,17 @@ def intersection(n: int, seed: int | None = None) -> Scenario:
                     description=f"a four-way intersection, {m} agents per arm going straight across")
 
 
-def _scatter(rng: np.random.Generator, radii: np.ndarray, side: float, d: int, gap: float = 0.2) -> np.ndarray:
-    """Non-overlapping centres (N, d) for discs of ``radii`` in a box of ``side`` (rejection sampling)."""
+def _scatter(rng: np.random.Generator, radii: np.ndarray, side: float, d: int, gap: float = 0.2,
+             box: np.ndarray | None = None, avoid: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Non-overlapping centres (N, d) for discs of ``radii`` in a cube of ``side`` (or a box of sides ``box``),
+    clear of the discs ``avoid`` = (centres, radii) by ``gap`` (rejection sampling)."""
     pts = np.empty((len(radii), d))
+    half = np.full(d, side / 2) if box is None else np.asarray(box) / 2
     for i, r in enumerate(radii):
         for _ in range(20000):
-            p = rng.uniform(-side / 2 + r, side / 2 - r, d)
+            p = rng.uniform(-half + r, half - r)
+            if avoid is not None and np.any(np.linalg.norm(avoid[0] - p, axis=1) < avoid[1] + r + gap):
+                continue
             if i == 0 or np.all(np.linalg.norm(pts[:i] - p, axis=1) > radii[:i] + r + gap):
                 pts[i] = p
                 break
@@ -179,3 +184,42 @@ def platoons(n: int, seed: int | None = None) -> Scenario:
     goals = np.concatenate([a * [-1, 1], b * [1, -1]])
     return Scenario(name="platoons", starts=starts, goals=goals, radii=np.ones(n), steps=3000, params=dict(PARAMS),
                     description=f"two platoons of {m} crossing at right angles")
+
+
+def fence(n: int, seed: int | None = None) -> Scenario:
+    """A long wall (x = 0, from y = −30 to y = 4) with the way round its top end only: n/2 agents on each side, every
+    goal on the other side below the wall's end — behind the wall, where the straight-line CLF stops."""
+    if n < 2 or n % 2:
+        raise ScenarioError(f"fence needs an even number of agents (half on each side). Got {n}")
+    rng = _rng(seed)
+    ox, orad = _walls(([0.0, -30.0], [0.0, 4.0]))
+    m = n // 2
+    box = np.array([12.0, 16.0])
+    left = _scatter(rng, np.ones(m), 1.0, 2, box=box) + [-9.0, -6.0]
+    right = _scatter(rng, np.ones(m), 1.0, 2, box=box) + [9.0, -6.0]
+    goals_l = _scatter(rng, np.ones(m), 1.0, 2, box=box) + [9.0, -6.0]
+    goals_r = _scatter(rng, np.ones(m), 1.0, 2, box=box) + [-9.0, -6.0]
+    return Scenario(name="fence", starts=np.concatenate([left, right]), goals=np.concatenate([goals_l, goals_r]),
+                    radii=np.ones(n), obstacles_x=ox, obstacles_r=orad, steps=3000, params=dict(PARAMS),
+                    description=f"{n} agents swapping sides of a long wall, round its one end")
+
+
+def obstacle_field(n: int, seed: int | None = None) -> Scenario:
+    """Random starts and goals among random obstacles: posts of radius 0.5–1.5 and short walls (length 4–10,
+    any orientation) in a square holding the agents at a 10 % area fraction."""
+    rng = _rng(seed)
+    side = float(np.sqrt(n * np.pi / 0.10))
+    walls_ = []
+    for _ in range(max(1, n // 6)):
+        a = rng.uniform(-side / 2, side / 2, 2)
+        angle, length = rng.uniform(0, np.pi), rng.uniform(4.0, 10.0)
+        walls_.append((a, a + length * np.array([np.cos(angle), np.sin(angle)])))
+    wx, wr = _walls(*walls_)
+    posts = rng.uniform(-side / 2, side / 2, (max(1, n // 3), 2))
+    prad = rng.uniform(0.5, 1.5, len(posts))
+    ox, orad = np.concatenate([wx, posts]), np.concatenate([wr, prad])
+    starts = _scatter(rng, np.ones(n), side, 2, avoid=(ox, orad))
+    goals = _scatter(rng, np.ones(n), side, 2, avoid=(ox, orad))
+    return Scenario(name="obstacle-field", starts=starts, goals=goals, radii=np.ones(n), obstacles_x=ox,
+                    obstacles_r=orad, steps=3000, params=dict(PARAMS),
+                    description=f"{n} agents, random starts and goals among posts and short walls")

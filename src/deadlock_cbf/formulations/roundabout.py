@@ -23,6 +23,9 @@ the evidence):
   (an agent sliding to and fro along a wall or circling a jam waits as much as one standing still) — and an agent
   at its goal reopens its gate for a waiting neighbour, gate_i ← max(gate_i, max_{j agent} w_ij waiting_j): it turns
   its goal and makes room instead of holding its place while a neighbour is wedged against it (dense crowds);
+  and it moves the goal it steers to away from them, ĝ_i = g_i + ROOM r_i (1 − gate_i⁰) p_i / max(1, ‖p_i‖),
+  p_i = Σ_{j agent} w_ij waiting_j (x_i − x_j)/‖x_i − x_j‖, gate_i⁰ its own gate: at most ROOM radii, only near its
+  goal, back as soon as they stop waiting (the CLF, the speed bound and the 3D axis read ĝ_i; not ``clf-cbf``);
 * obstacles only where stalled: the proximity that switches the resolution on is w_i = max(max_{j agent} w_j,
   s_i · max_{j obstacle} w_j) — beside a wall an agent that moves slides towards its goal as plain CLF-CBF does
   (turning its goal along the wall drove agents away from gaps), and it turns only where it stalls;
@@ -113,9 +116,9 @@ def _proximity(h, rsum):
 
 
 @njit(cache=True, inline="always")
-def _neighbors(g, obs, i, hs, grads, centroid, away):
+def _neighbors(g, obs, i, hs, grads, centroid, away, push):
     """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,), Σ_{j obstacle} w_j (x_j − x_i) into
-    away (d,).
+    away (d,), Σ_{j agent} w_j waiting_j (x_i − x_j)/‖x_i − x_j‖ into push (d,).
 
     Returns (R_i = max_j −(ḣ_ij + α h_ij)/(r_i + r_j)², number sensed, max_j w_j over agents, Σ_j w_j, max_j w_j over
     obstacles, max_{j agent} w_j waiting_j) with the proximity weight w_j = exp(−max(h_ij/(r_i + r_j)², 0)).
@@ -129,6 +132,7 @@ def _neighbors(g, obs, i, hs, grads, centroid, away):
     wsum = 0.0
     centroid[:] = 0.0
     away[:] = 0.0
+    push[:] = 0.0
     for j in range(obs.other_x.shape[1]):
         rsum = ri + obs.other_radius[i, j] + g.margin
         hs[j] = pair_barrier(g, xi, obs.other_x[i, j], rsum, grads[j])
@@ -144,12 +148,19 @@ def _neighbors(g, obs, i, hs, grads, centroid, away):
                 away[a] += w * (obs.other_x[i, j, a] - xi[a])
         else:
             w_agents = max(w_agents, w)
-            w_waiting = max(w_waiting, w * obs.other_waiting[i, j])
+            ww = w * obs.other_waiting[i, j]
+            w_waiting = max(w_waiting, ww)
+            dist = np.sqrt(max(hs[j] + rsum * rsum, 1e-300))  # ‖x_i − x_j‖
+            for a in range(xi.shape[0]):
+                push[a] += ww * (xi[a] - obs.other_x[i, j, a]) / dist
         wsum += w
         for a in range(xi.shape[0]):
             centroid[a] += w * obs.other_x[i, j, a]
     return worst, count, w_agents, wsum, w_obstacles, w_waiting
 
+
+#: how far [radii] an agent at its goal moves the goal it steers to, away from waiting neighbours (make room)
+ROOM = 1.5
 
 #: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
 CLOSED = 1e-3
@@ -223,7 +234,7 @@ def waiting(p: Params, x: Array, goal: Array, radius: Array, u: Array) -> Array:
 def risk(g, obs, i):
     """The scale-free worst-neighbour risk R_i (what agent i broadcasts)."""
     K, d = obs.other_x.shape[1], obs.x.shape[1]
-    return _neighbors(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d), np.empty(d))[0]
+    return _neighbors(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d), np.empty(d), np.empty(d))[0]
 
 
 @njit(cache=True)
@@ -231,7 +242,7 @@ def rows(g, obs, i, qp):
     """Agent i's roundabout QP into row i of ``qp`` (module docstring)."""
     d, K, k = obs.x.shape[1], obs.other_x.shape[1], qp.A.shape[2] - obs.x.shape[1] - 1
     A, b, present = cleared(qp, i)
-    buf = np.empty(K * (d + 1) + d * (k + 8) + k + d * d)
+    buf = np.empty(K * (d + 1) + d * (k + 10) + k + d * d)
     hs, grads = buf[:K], buf[K:K * (d + 1)].reshape((K, d))
     o = K * (d + 1)
     centroid, a, work = buf[o:o + d], buf[o + d:o + 2 * d], buf[o + 2 * d:o + 6 * d]
@@ -239,10 +250,19 @@ def rows(g, obs, i, qp):
     dga = buf[o + 8 * d:o + d * (k + 8)].reshape((d, k))
     o += d * (k + 8)
     dvq, Qi = buf[o:o + k], buf[o + k:o + k + d * d].reshape((d, d))
-    xi, gi, ri = obs.x[i], obs.goal[i], obs.radius[i]
-    R, count, w_agents, wsum, w_obstacles, w_waiting = _neighbors(g, obs, i, hs, grads, centroid, away)
+    o += k + d * d
+    push, gi = buf[o:o + d], buf[o + d:o + 2 * d]
+    xi, ri = obs.x[i], obs.radius[i]
+    R, count, w_agents, wsum, w_obstacles, w_waiting = _neighbors(g, obs, i, hs, grads, centroid, away, push)
+    own = _gate(goal_clf(xi, obs.goal[i]), ri, g.goal_gate)
+    gate = max(own, w_waiting)  # give way: a waiting neighbour close by reopens the gate
+    pn = 0.0
+    for c in range(d):
+        pn += push[c] * push[c]
+    room = ROOM * ri * (1.0 - own) / max(1.0, np.sqrt(pn)) if g.method > 0 else 0.0  # clf-cbf stays plain
+    for c in range(d):
+        gi[c] = obs.goal[i, c] + room * push[c]
     dist2 = goal_clf(xi, gi)
-    gate = max(_gate(dist2, ri, g.goal_gate), w_waiting)  # give way: a waiting neighbour close by reopens the gate
     speed = 0.0
     for c in range(d):
         speed += obs.u_last[i, c] ** 2
