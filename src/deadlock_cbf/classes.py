@@ -30,7 +30,7 @@ def wall(a: np.ndarray | list[float], b: np.ndarray | list[float]) -> np.ndarray
     return a + np.linspace(0.0, 1.0, count)[:, None] * (b - a)
 
 
-def _walls(*segments: tuple[list[float], list[float]]) -> tuple[np.ndarray, np.ndarray]:
+def _walls(*segments: tuple[np.ndarray | list[float], np.ndarray | list[float]]) -> tuple[np.ndarray, np.ndarray]:
     x = np.concatenate([wall(a, b) for a, b in segments])
     return x, np.full(len(x), WALL_R)
 

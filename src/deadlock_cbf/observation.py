@@ -96,7 +96,11 @@ class Observation:
         r = as_array("radius", self.radius, ())
         check_radius("radius", r.reshape(1))
         set_(self, "radius", float(r))
-        Q = np.asarray(self.Q, dtype=float)
+        try:
+            Q = np.asarray(self.Q, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"Q must be a rotation matrix ({d}×{d}) or, in 2D, an angle [rad]. "
+                                    f"Got: Q={self.Q!r}") from None
         if Q.ndim == 0 and d == 2:
             Q = rot2(float(Q))
         Q = as_array("Q", Q, (d, d))
