@@ -170,7 +170,9 @@ class RobotNode:
         self.agent = Agent(controller or controller_of(fleet), goal=sc.goals[i], radius=float(sc.control_radii[i]),
                            robot=robot, length_unit=self.unit,
                            projection_distance=self.l if self.unicycle else None,
-                           unicycle_mapping=sc.unicycle_mapping)
+                           unicycle_mapping=sc.unicycle_mapping,
+                           static_map=(sc.obstacles_x, sc.obstacles_r),  # the map it routes on, as the simulator
+                           workspace=np.concatenate([sc.starts, sc.goals]))
         self.table = NeighbourTable(fleet.stale_after, fleet.forget_after)
         self.report = NodeReport(name)
         self.tolerance = float(sc.tolerance)
