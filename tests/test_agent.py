@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import random_params
+from conftest import drive_agents, random_params
 from deadlock_cbf import Controller, InvalidInputError, Params, builtin, preset, simulate
 from deadlock_cbf.agent import Agent, Broadcast
 
@@ -24,16 +24,7 @@ def test_agents_reproduce_simulate(name, n, formulation):
     ctl = Controller("adaptive", p)
     steps = 120
     traj = simulate(sc, ctl, steps=steps)
-    workspace = np.concatenate([sc.starts, sc.goals])
-    agents = [Agent(ctl, goal=g, radius=r, static_map=(sc.obstacles_x, sc.obstacles_r), workspace=workspace)
-              for g, r in zip(sc.goals, sc.control_radii)]
-    x = sc.starts.astype(float).copy()
-    for k in range(steps):
-        sent = [a.broadcast(xi) for a, xi in zip(agents, x)]
-        u = np.array([a.step(x[i], [s for j, s in enumerate(sent) if j != i], sc.dt, obstacle_x=sc.obstacles_x,
-                             obstacle_radius=sc.obstacles_r).u for i, a in enumerate(agents)])
-        x = x + sc.dt * u
-        np.testing.assert_allclose(u, traj.u[k], atol=1e-12, err_msg=f"step {k}")
+    agents, x = drive_agents(sc, ctl, steps, 1e-12, traj)
     np.testing.assert_allclose(x, traj.x[-1], atol=1e-12)
     np.testing.assert_allclose(np.stack([a.Q for a in agents]), traj.Q[-1], atol=1e-12)
 

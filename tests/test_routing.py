@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import random_params
+from conftest import drive_agents, random_params
 from deadlock_cbf import Controller, InvalidParameterError, Params, compute_metrics, preset, simulate
 from deadlock_cbf.agent import Agent
 from deadlock_cbf.classes import bent_corridor, wall
@@ -109,19 +109,13 @@ def test_agents_route_like_the_simulator():
     ctl = Controller("adaptive", p)
     steps = 200
     traj = simulate(sc, ctl, steps=steps)
-    workspace = np.concatenate([sc.starts, sc.goals])
-    agents = [Agent(ctl, goal=g, radius=r, static_map=(sc.obstacles_x, sc.obstacles_r), workspace=workspace)
-              for g, r in zip(sc.goals, sc.radii)]
-    x = sc.starts.astype(float).copy()
-    hidden = 0
-    for k in range(steps):
-        sent = [a.broadcast(xi) for a, xi in zip(agents, x)]
-        hidden += sum(not np.allclose(a.routed_goal(xi), a.goal) for a, xi in zip(agents, x))
-        u = np.array([a.step(x[i], [s for j, s in enumerate(sent) if j != i], sc.dt, obstacle_x=sc.obstacles_x,
-                             obstacle_radius=sc.obstacles_r).u for i, a in enumerate(agents)])
-        x = x + sc.dt * u
-        np.testing.assert_allclose(u, traj.u[k], atol=1e-10, err_msg=f"step {k}")
-    assert hidden > 50
+    hidden: list[bool] = []
+
+    def count(agents, x):
+        hidden.extend(not np.allclose(a.routed_goal(xi), a.goal) for a, xi in zip(agents, x))
+
+    drive_agents(sc, ctl, steps, 1e-10, traj, count)
+    assert sum(hidden) > 50
 
 
 def test_walls_are_on_the_map_posts_are_not():
