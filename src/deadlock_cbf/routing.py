@@ -24,14 +24,15 @@ Shapes: agent axis first, x (N, d) with d = 2 or 3, lengths in the scenario's un
 
 from __future__ import annotations
 
-from itertools import product
-
 import numpy as np
 import skfmm
+from numba import njit
 from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
+
+from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 
 __all__ = ["Router", "segment_clearance"]
 
@@ -88,25 +89,71 @@ class _Field:
             self.value[k] = value
             self.grad[k] = np.stack(_gradient(value, self.cell), axis=-1)
 
-    def at(self, k: NDArray[np.int_], x: Array) -> tuple[Array, Array]:
-        """Distance (n,) and gradient (n, d) of fields ``k`` (n,) at ``x`` (n, d), multilinear over the cells
-        around x that are reachable (inf distance where none is)."""
-        d = x.shape[1]
-        s = np.clip((x - self.lo) / self.cell, 0.0, np.array(self.shape) - 1.000001)
-        base = np.floor(s).astype(int)
-        frac = s - base
-        value, grad, weight = np.zeros(len(k)), np.zeros((len(k), d)), np.zeros(len(k))
-        for corner in product((0, 1), repeat=d):
-            idx = (k, *(base[:, j] + corner[j] for j in range(d)))
-            w = np.prod(np.where(np.array(corner), frac, 1.0 - frac), axis=1)
-            v = self.value[idx]
-            ok = np.isfinite(v)
-            w = np.where(ok, w, 0.0)
-            value += w * np.where(ok, v, 0.0)
-            grad += w[:, None] * np.where(ok[:, None], self.grad[idx], 0.0)
+    def flat(self) -> tuple[Array, Array]:
+        """The fields as the compiled query reads them: values (K, C) and gradients (K, C, d), C cells row-major."""
+        k, d = self.value.shape[0], self.grad.shape[-1]
+        return self.value.reshape(k, -1), self.grad.reshape(k, -1, d)
+
+
+@njit(cache=True)
+def _routed(x, goal, radius, ox, orad, lo, cell, shape, value, grad, out):  # noqa: C901 - one pass per agent
+    """The routed goals (module docstring) of n agents into ``out`` (n, d): x, goal (n, d), radius (n,), the walls
+    (M, d), (M,), and fields k = 0 … n−1 on the grid (first centre lo (d,), side cell, shape (d,) cells)."""
+    n, d = x.shape
+    stride = np.ones(d, dtype=np.int64)
+    for a in range(d - 2, -1, -1):
+        stride[a] = stride[a + 1] * shape[a + 1]
+    g = np.empty(d)
+    frac = np.empty(d)
+    base = np.empty(d, dtype=np.int64)
+    for i in range(n):
+        ab2 = 0.0
+        for a in range(d):
+            ab2 += (goal[i, a] - x[i, a]) ** 2
+        clear = np.inf  # the clearance of the segment x → goal from the walls' surfaces
+        for m in range(ox.shape[0]):
+            t = 0.0
+            for a in range(d):
+                t += (ox[m, a] - x[i, a]) * (goal[i, a] - x[i, a])
+            t = min(max(t / max(ab2, 1e-300), 0.0), 1.0)
+            dist2 = 0.0
+            for a in range(d):
+                dist2 += (ox[m, a] - x[i, a] - t * (goal[i, a] - x[i, a])) ** 2
+            clear = min(clear, np.sqrt(dist2) - orad[m])
+        sight = min(max((clear / radius[i] - BLEND_CLEARANCE) / (SIGHT_CLEARANCE - BLEND_CLEARANCE), 0.0), 1.0)
+        for a in range(d):
+            out[i, a] = goal[i, a]
+        if sight >= 1.0:
+            continue
+        for a in range(d):  # multilinear interpolation over the reachable corners of x's cell
+            s = min(max((x[i, a] - lo[a]) / cell, 0.0), shape[a] - 1.000001)
+            base[a] = int(np.floor(s))
+            frac[a] = s - base[a]
+        dist, weight = 0.0, 0.0
+        g[:] = 0.0
+        for corner in range(2 ** d):
+            w, flat = 1.0, 0
+            for a in range(d):
+                bit = (corner >> (d - 1 - a)) & 1
+                w *= frac[a] if bit else 1.0 - frac[a]
+                flat += (base[a] + bit) * stride[a]
+            v = value[i, flat]
+            if not np.isfinite(v):
+                continue
+            dist += w * v
             weight += w
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(weight > 1e-12, value / weight, np.inf), grad / np.maximum(weight, 1e-12)[:, None]
+            for a in range(d):
+                g[a] += w * grad[i, flat, a]
+        norm = 0.0
+        for a in range(d):
+            norm += g[a] * g[a]
+        norm = np.sqrt(norm) / max(weight, 1e-12)
+        if weight <= 1e-12 or norm <= 1e-9:
+            continue  # unreachable or on a ridge: the goal itself
+        dist /= weight
+        for a in range(d):  # x − d ∇d/‖∇d‖, blended into the goal by the sight
+            routed = x[i, a] - dist * g[a] / (weight * norm)
+            out[i, a] = sight * goal[i, a] + (1.0 - sight) * routed
 
 
 def _gradient(value: Array, cell: float) -> list[Array]:
@@ -195,16 +242,9 @@ class Router:
         """The routed goals g̃ (N, d) at the agents' positions ``x`` (N, d)."""
         out = self.goals_.copy()
         for agents, ox, orad, field in self._plans:
-            xa = x[agents]
-            clearance = segment_clearance(xa, self.goals_[agents], ox, orad) / self.radii[agents]
-            rows = np.flatnonzero(clearance < SIGHT_CLEARANCE)
-            if len(rows) == 0:
-                continue
-            dist, grad = field.at(rows, xa[rows])
-            norm = np.linalg.norm(grad, axis=1)
-            ok = np.isfinite(dist) & (norm > 1e-9)
-            rows, sel = rows[ok], agents[rows[ok]]
-            routed = x[sel] - (dist[ok] / norm[ok])[:, None] * grad[ok]
-            sight = np.clip((clearance[rows] - BLEND_CLEARANCE) / (SIGHT_CLEARANCE - BLEND_CLEARANCE), 0.0, 1.0)
-            out[sel] = sight[:, None] * self.goals_[sel] + (1.0 - sight[:, None]) * routed
+            value, grad = field.flat()
+            routed = np.empty((len(agents), x.shape[1]))
+            _routed(np.ascontiguousarray(x[agents], dtype=float), self.goals_[agents], self.radii[agents], ox, orad,
+                    field.lo, field.cell, np.asarray(field.shape, dtype=np.int64), value, grad, routed)
+            out[agents] = routed
         return out
