@@ -307,3 +307,17 @@ def test_bad_values_in_plain_arrays_are_named_as_before(field, index, value, mes
     fields[field][index] = 0.5 if field != "Q" else 1.0
     with pytest.raises(InvalidInputError, match="radius must be > 0"):
         Observation(**fields)
+
+
+def test_waiting_names_a_misshaped_input():
+    from deadlock_cbf import Controller, InvalidInputError
+
+    ctl = Controller()
+    x, r = np.zeros((3, 2)), np.ones(3)
+    with pytest.raises(InvalidInputError, match="goal"):
+        ctl.waiting(x, np.zeros((2, 2)), r, np.zeros((3, 2)))
+    with pytest.raises(InvalidInputError, match="radius"):
+        ctl.waiting(x, x, np.ones(2), np.zeros((3, 2)))
+    with pytest.raises(InvalidInputError, match="u_broadcast"):
+        ctl.waiting(x, x, r, np.full((3, 2), np.nan))
+    assert ctl.waiting(x, x + 5.0, r, np.zeros((3, 2))).shape == (3,)

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import kernel
+from .arrays import as_array
 from .commands import Command, CommandBatch
 from .errors import InvalidInputError, InvalidParameterError
 from .fallback import commands_from, relax_infeasible, within_limits
@@ -190,7 +191,12 @@ class Controller:
         """What agents at ``x`` (N, d) with goals (N, d), radii (N,) and broadcast velocities (N, d) broadcast as
         ``waiting`` (N,) ∈ [0, 1]; None where the formulation has no such signal (it then broadcasts 0)."""
         fn = self.formulation.waiting
-        return None if fn is None else fn(self._params, x, goal, radius, u_broadcast)
+        if fn is None:
+            return None
+        x = as_array("x", x, (None, None))
+        n, d = x.shape
+        return fn(self._params, x, as_array("goal", goal, (n, d)), as_array("radius", radius, (n,)),
+                  as_array("u_broadcast", u_broadcast, (n, d)))
 
     def commands(self, qp: QPBatch, sol: QPSolution) -> CommandBatch:
         """The commands of solved QPs ``qp`` (the fallback where a solution is missing, limits kept)."""
