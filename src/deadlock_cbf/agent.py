@@ -141,9 +141,9 @@ class Agent:
         if pressed:
             obstacle_x, obstacle_radius, obstacle_u = _with_pressed(d, pressed, obstacle_x, obstacle_radius,
                                                                     obstacle_u)
-        x = as_array("x", x, self.goal.shape)
+        goal = self.goal if self._map is None else self.routed_goal(as_array("x", x, self.goal.shape))
         return Observation(  # the Observation validates and converts every array
-            x=x, goal=self.routed_goal(x), radius=self.radius, Q=self.Q,
+            x=x, goal=goal, radius=self.radius, Q=self.Q,  # type: ignore[arg-type]
             u_last=self.u_broadcast,
             neighbor_x=np.array([b.x for b in nb], dtype=float).reshape(-1, d),
             neighbor_radius=np.array([b.radius for b in nb], dtype=float),

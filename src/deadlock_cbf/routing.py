@@ -24,6 +24,8 @@ Shapes: agent axis first, x (N, d) with d = 2 or 3, lengths in the scenario's un
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import skfmm
 from numba import njit
@@ -46,20 +48,45 @@ WALL = 4.0  #: obstacles on the route's map: clusters whose extent exceeds WALL 
 MAX_CELLS = 250_000  #: the grid's cell count bound; a larger map gets coarser cells
 
 
+@njit(cache=True, inline="always")
+def _clearance(a, b, ox, orad):
+    """Smallest distance from the segment a → b (d,) to the surfaces of the discs (ox (M, d), orad (M,))."""
+    d = a.shape[0]
+    ab2 = 0.0
+    for k in range(d):
+        ab2 += (b[k] - a[k]) ** 2
+    clear = np.inf
+    for m in range(ox.shape[0]):
+        t = 0.0
+        for k in range(d):
+            t += (ox[m, k] - a[k]) * (b[k] - a[k])
+        t = min(max(t / max(ab2, 1e-300), 0.0), 1.0)
+        dist2 = 0.0
+        for k in range(d):
+            dist2 += (ox[m, k] - a[k] - t * (b[k] - a[k])) ** 2
+        clear = min(clear, np.sqrt(dist2) - orad[m])
+    return clear
+
+
+@njit(cache=True)
+def _clearances(a, b, ox, orad, out):
+    for i in range(a.shape[0]):
+        out[i] = _clearance(a[i], b[i], ox, orad)
+
+
 def segment_clearance(a: Array, b: Array, centres: Array, radii: Array) -> Array:
     """Smallest distance (N,) from the segments a → b (N, d) to the surfaces of the discs (centres (M, d), radii
     (M,)); +inf without discs."""
-    if len(radii) == 0:
-        return np.full(len(a), np.inf)
-    ab = b - a
-    t = np.einsum("nmd,nd->nm", centres[None] - a[:, None], ab) / np.maximum(np.einsum("nd,nd->n", ab, ab), 1e-300)[
-        :, None]
-    nearest = a[:, None] + np.clip(t, 0.0, 1.0)[..., None] * ab[:, None]
-    return (np.linalg.norm(centres[None] - nearest, axis=-1) - radii[None]).min(axis=1)
+    out = np.empty(len(a))
+    c_ = np.ascontiguousarray
+    _clearances(c_(a, dtype=float), c_(b, dtype=float), c_(centres, dtype=float).reshape(-1, a.shape[1]),
+                c_(radii, dtype=float), out)
+    return out
 
 
 class _Field:
-    """Geodesic distance fields to K goals on one grid: values and gradients at the cell centres."""
+    """Geodesic distance fields to K goals on one grid: values (K, C) and gradients (K, C, d) at the C cell centres
+    (row-major over ``shape``; the first centre at ``lo``, side ``cell``)."""
 
     def __init__(self, ox: Array, orad: Array, radius: float, goals: Array, points: Array) -> None:
         d = goals.shape[1]
@@ -88,11 +115,9 @@ class _Field:
             value[phi <= 0] = np.maximum(phi[phi <= 0] + self.cell, 0.0)  # inside the sphere: the distance itself
             self.value[k] = value
             self.grad[k] = np.stack(_gradient(value, self.cell), axis=-1)
-
-    def flat(self) -> tuple[Array, Array]:
-        """The fields as the compiled query reads them: values (K, C) and gradients (K, C, d), C cells row-major."""
-        k, d = self.value.shape[0], self.grad.shape[-1]
-        return self.value.reshape(k, -1), self.grad.reshape(k, -1, d)
+        # as the compiled query reads them: values (K, C), gradients (K, C, d), C cells row-major
+        self.value, self.grad = self.value.reshape(len(goals), -1), self.grad.reshape(len(goals), -1, d)
+        self.cells = np.asarray(self.shape, dtype=np.int64)
 
 
 @njit(cache=True)
@@ -107,19 +132,7 @@ def _routed(x, goal, radius, ox, orad, lo, cell, shape, value, grad, out):  # no
     frac = np.empty(d)
     base = np.empty(d, dtype=np.int64)
     for i in range(n):
-        ab2 = 0.0
-        for a in range(d):
-            ab2 += (goal[i, a] - x[i, a]) ** 2
-        clear = np.inf  # the clearance of the segment x → goal from the walls' surfaces
-        for m in range(ox.shape[0]):
-            t = 0.0
-            for a in range(d):
-                t += (ox[m, a] - x[i, a]) * (goal[i, a] - x[i, a])
-            t = min(max(t / max(ab2, 1e-300), 0.0), 1.0)
-            dist2 = 0.0
-            for a in range(d):
-                dist2 += (ox[m, a] - x[i, a] - t * (goal[i, a] - x[i, a])) ** 2
-            clear = min(clear, np.sqrt(dist2) - orad[m])
+        clear = _clearance(x[i], goal[i], ox, orad)  # the clearance of the segment x → goal from the walls
         sight = min(max((clear / radius[i] - BLEND_CLEARANCE) / (SIGHT_CLEARANCE - BLEND_CLEARANCE), 0.0), 1.0)
         for a in range(d):
             out[i, a] = goal[i, a]
@@ -199,6 +212,17 @@ def walls(ox: Array, orad: Array, radius: float) -> NDArray[np.bool_]:
     return keep
 
 
+class _Plan(NamedTuple):
+    """The agents of one (map group, radius), their goals (K, d) and radii (K,), their walls and fields."""
+
+    agents: NDArray[np.int_]
+    goals: Array
+    radii: Array
+    walls_x: Array
+    walls_r: Array
+    field: _Field
+
+
 class Router:
     """The routed goals g̃ (module docstring) of N agents on their static maps.
 
@@ -220,7 +244,7 @@ class Router:
         ogroups = np.zeros(len(obstacles_r), dtype=int) if obstacle_groups is None else np.asarray(obstacle_groups)
         pts = np.zeros((0, d)) if points is None else np.asarray(points, dtype=float).reshape(-1, d)
         pgroups = np.zeros(len(pts), dtype=int) if point_groups is None else np.asarray(point_groups)
-        self._plans: list[tuple[NDArray[np.int_], Array, Array, _Field]] = []  # per (map group, radius)
+        self._plans: list[_Plan] = []  # per (map group, radius)
         for g in np.unique(self.groups):
             ox, orad = obstacles_x[ogroups == g], obstacles_r[ogroups == g]
             if len(orad) == 0:
@@ -231,7 +255,8 @@ class Router:
                 on_map = walls(ox, orad, float(radius))
                 if on_map.any():
                     wx, wr = ox[on_map], orad[on_map]
-                    self._plans.append((agents, wx, wr, _Field(wx, wr, float(radius), self.goals_[agents], cover)))
+                    field = _Field(wx, wr, float(radius), self.goals_[agents], cover)
+                    self._plans.append(_Plan(agents, self.goals_[agents], self.radii[agents], wx, wr, field))
 
     @property
     def active(self) -> bool:
@@ -241,10 +266,10 @@ class Router:
     def goals(self, x: Array) -> Array:
         """The routed goals g̃ (N, d) at the agents' positions ``x`` (N, d)."""
         out = self.goals_.copy()
-        for agents, ox, orad, field in self._plans:
-            value, grad = field.flat()
-            routed = np.empty((len(agents), x.shape[1]))
-            _routed(np.ascontiguousarray(x[agents], dtype=float), self.goals_[agents], self.radii[agents], ox, orad,
-                    field.lo, field.cell, np.asarray(field.shape, dtype=np.int64), value, grad, routed)
-            out[agents] = routed
+        for plan in self._plans:
+            f = plan.field
+            routed = np.empty((len(plan.agents), x.shape[1]))
+            _routed(np.ascontiguousarray(x[plan.agents], dtype=float), plan.goals, plan.radii, plan.walls_x,
+                    plan.walls_r, f.lo, f.cell, f.cells, f.value, f.grad, routed)
+            out[plan.agents] = routed
         return out
