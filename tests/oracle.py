@@ -19,6 +19,9 @@ from deadlock_cbf.qp import QPBatch, RowLayout
 from deadlock_cbf.rotation import hat, o_operator, rot2
 
 ROOM = 1.5  #: how far [radii] an agent at its goal moves it for waiting neighbours (roundabout.ROOM)
+#: the common order of the yield rule, π(x) = cᵀx (roundabout.PRIORITY), and its sharpness (roundabout.YIELD)
+PRIORITY = {2: np.array([0.6, 0.8]), 3: np.array([0.48, 0.64, 0.6])}
+YIELD = 4.0
 
 D_TOL = 1e-10
 RISK_FLOOR = 1e-9
@@ -83,7 +86,7 @@ def weights(p, obs, risk):
 
 
 def assemble(p, clf, h, grad_h, aux, zeta, weight, mask, aux_mask, static, u_other, n_extra=0, omega_nom=None,
-             q_scale=None, extra=None):
+             q_scale=None, extra=None, alpha=None):
     """Eq. 20a–c, bounds and extras; cost ‖u‖² + q s‖ω − ω_nom‖² + pδ²."""
     n, d = clf.grad_V.shape
     k = clf.dVq_domega.shape[1]
@@ -98,7 +101,8 @@ def assemble(p, clf, h, grad_h, aux, zeta, weight, mask, aux_mask, static, u_oth
     b[:, 0] = -p.gamma * ((1.0 - zeta) * clf.V + zeta * clf.Vq)
     present[:, 0] = True
     A[:, lay.cbf, :d] = -grad_h
-    b[:, lay.cbf] = weight * p.alpha * h - np.where(static, np.einsum("nkd,nkd->nk", grad_h, u_other), 0.0)
+    rate = p.alpha if alpha is None else alpha[:, None]
+    b[:, lay.cbf] = weight * rate * h - np.where(static, np.einsum("nkd,nkd->nk", grad_h, u_other), 0.0)
     present[:, lay.cbf] = mask
     if aux is not None:
         h_D, gx, gw = aux
@@ -175,11 +179,17 @@ def angle(Q):
     return np.arccos(np.clip((np.trace(Q, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
 
 
+def roundabout_alpha(p, obs):
+    """α per agent (N,): α_r for an agent with robot limit rows (any nonzero row), α otherwise."""
+    limited = np.zeros(len(obs.x), dtype=bool) if obs.limit_A is None else np.any(obs.limit_A != 0, axis=(1, 2))
+    return np.where(limited, p.alpha_robot, p.alpha)
+
+
 def roundabout_risk(p, obs):
     rs2 = (obs.radius[:, None] + obs.other_radius + p.margin) ** 2
     h, gh, _ = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius + p.margin)
     hdot = np.einsum("nkd,nkd->nk", gh, obs.u_last[:, None, :] - others_u(obs))
-    term = np.where(obs.mask, -(hdot + p.alpha * h) / rs2, -np.inf)
+    term = np.where(obs.mask, -(hdot + roundabout_alpha(p, obs)[:, None] * h) / rs2, -np.inf)
     return term.max(axis=1, initial=-np.inf), h / rs2, h, gh
 
 
@@ -210,6 +220,16 @@ def roundabout_build(p: Params, method: str, obs):
     room = ROOM * obs.radius * (1.0 - own) / np.maximum(1.0, np.linalg.norm(push, axis=1))
     room = room * (method != "clf-cbf")  # plain CLF-CBF does not move its goal
     goal = obs.goal + room[:, None] * push
+    # yield: stalled itself, an agent backs away from stalled neighbours ahead of it in the common order π(x) = cᵀx
+    c = PRIORITY[d]
+    ahead = ~static & obs.mask & (obs.other_x @ c > (obs.x @ c)[:, None])
+    wy = np.where(ahead, ww, 0.0)
+    back = np.einsum("nk,nkd->nd", wy, diff / np.where(dist > 0, dist, 1.0)[..., None])
+    norm = np.linalg.norm(back, axis=1)
+    Y = (waiting(p, obs.x, obs.goal, obs.radius, obs.u_last) * wy.max(axis=1, initial=0.0)) ** YIELD
+    Y = np.where((norm > 0) & (method != "clf-cbf"), Y, 0.0)
+    retreat = obs.x + ROOM * obs.radius[:, None] * back / np.where(norm > 0, norm, 1.0)[:, None]
+    goal = goal + Y[:, None] * (retreat - goal)
     speed = np.linalg.norm(obs.u_last, axis=1)
     stall = np.exp(-((speed / (p.stall_speed * p.gamma * obs.radius)) ** 2)) * gate
     w_agents = np.where(static, 0.0, w).max(axis=1, initial=0.0)
@@ -272,7 +292,7 @@ def roundabout_build(p: Params, method: str, obs):
     omega_nom[:, 0] = p.k_theta * (sense * zeta * cap - theta)
     qp = assemble(p, c, h, gh, None, zeta, weights(p, obs, risk), obs.mask, None, obs.other_static, obs.other_u,
                   n_extra=4 + 2 * d,
-                  omega_nom=omega_nom, q_scale=obs.radius**2, extra=(A, b))
+                  omega_nom=omega_nom, q_scale=obs.radius**2, extra=(A, b), alpha=roundabout_alpha(p, obs))
     qp.zeta, qp.risk, qp.degenerate = zeta, risk, np.zeros(n, dtype=bool)
     qp.axis = np.zeros((n, 3)) if axis is None else axis
     if p.clf_mode == "track":  # the CLF row's own optimum z* (one inequality, closed form) becomes the nominal

@@ -217,6 +217,45 @@ def test_an_agent_at_its_goal_gives_way_to_a_waiting_neighbour(seed, scale, gap)
     assert np.all(plain.u[0] == 0.0)
 
 
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10**6), scale=st.sampled_from([0.1, 1.0, 3.0]), gap=st.floats(0.0, 1e-4),
+       d=st.sampled_from([2, 3]))
+def test_of_two_agents_frozen_face_to_face_the_one_behind_in_the_order_backs_away(seed, scale, gap, d):
+    """Two agents stalled face to face in contact (as the CBF leaves a frozen pair), far from their goals (each goal
+    behind the other): both broadcast waiting ≈ 1;
+    with the broadcast the agent behind in the common order π(x) = cᵀx backs away from the other (its velocity has
+    a component away from it), the one ahead does not; without the broadcast neither backs away, and plain clf-cbf
+    ignores the broadcast."""
+    from conftest import random_params
+    from deadlock_cbf.sensing import observe
+    from oracle import PRIORITY
+
+    rng = np.random.default_rng(seed)
+    p = random_params(rng, "roundabout")
+    r = scale * rng.uniform(0.5, 1.5, 2)
+    e = rng.normal(size=d)
+    e /= np.linalg.norm(e)
+    x0 = scale * rng.normal(size=d)
+    rsum = r.sum() + p.margin
+    x = np.array([x0, x0 + e * rsum * (1.0 + gap)])
+    g = np.array([x0 + 12.0 * rsum * e, x0 - 11.0 * rsum * e])  # each goal lies behind the other
+    Q, u = np.stack([np.eye(d)] * 2), np.zeros((2, d))
+    s = Controller("adaptive", p).waiting(x, g, r, u)
+    assert np.all(s > 0.99)
+    behind = int(np.argmin(x @ PRIORITY[d]))
+    away = (x[behind] - x[1 - behind]) / np.linalg.norm(x[behind] - x[1 - behind])
+    for method in RESOLVING:
+        ctl = Controller(method, p)
+        yielding = ctl.command_batch(observe(x, g, r, Q, u, waiting=s)).u
+        assert yielding[behind] @ away > 0.1 * p.gamma * r[behind]
+        assert yielding[1 - behind] @ -away <= 1e-9 * scale
+        held = ctl.command_batch(observe(x, g, r, Q, u)).u
+        assert held[behind] @ away <= 1e-9 * scale and held[1 - behind] @ -away <= 1e-9 * scale
+    plain = Controller("clf-cbf", p)
+    assert np.allclose(plain.command_batch(observe(x, g, r, Q, u, waiting=s)).u,
+                       plain.command_batch(observe(x, g, r, Q, u)).u, atol=1e-12)
+
+
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 10**6), n=st.integers(2, 12), spacing=st.floats(2.05, 3.0))
 def test_a_crowd_settled_at_its_goals_stays_put(seed, n, spacing):

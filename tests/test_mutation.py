@@ -4,6 +4,7 @@ another, fails here (e.g. γ and α swapped inside a kernel)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -39,20 +40,33 @@ def _world(seed: int, d: int):
     return x, g, r, Q, u, obst, rng
 
 
+#: robot limit rows (loose: never active) for agents 0 and 3, so that what reads a profile (α_r) is probed too
+_LIMITED, _L = (0, 3), 3
+
+
+def _limited(obs):
+    n, d = obs.x.shape
+    la = np.zeros((n, _L, d))
+    la[list(_LIMITED)] = np.random.default_rng(5).normal(size=(len(_LIMITED), _L, d))
+    return dataclasses.replace(obs, limit_A=la, limit_b=np.full((n, _L), 50.0))
+
+
 def _signature(p: Params, world, use_oracle: bool) -> np.ndarray:
     x, g, r, Q, u, obst, _ = world
     parts = []
     for method in METHODS:
         ctl = Controller(method, p)
-        obs = observe(x, g, r, Q, u, *obst)
+        obs = _limited(observe(x, g, r, Q, u, *obst))
         risk = oracle.risk(p, obs) if use_oracle else ctl.risk(obs)
-        obs = observe(x, g, r, Q, u, *obst, risk=risk)
+        obs = _limited(observe(x, g, r, Q, u, *obst, risk=risk))
         if use_oracle:
             cu, om, zeta, R, fb = oracle.commands(p, method, obs)
             qp = oracle.build(p, method, obs)
         else:
             cmd = ctl.command_batch(obs)
             cu, om, zeta, R, fb, qp = cmd.u, cmd.omega, cmd.zeta, cmd.risk, cmd.fallback, ctl.build(obs)
+            # the oracle has no limit rows: compare the rows before them
+            qp = dataclasses.replace(qp, A=qp.A[:, :-_L], b=qp.b[:, :-_L], present=qp.present[:, :-_L])
         rows = np.where(qp.present[..., None], qp.A, 0.0), np.where(qp.present, qp.b, 0.0)
         parts += [cu, om, zeta, np.where(np.isfinite(R), R, 0.0), fb, qp.present, *rows, qp.H_diag, qp.f, risk]
     return np.concatenate([np.asarray(v, dtype=float).ravel() for v in parts])

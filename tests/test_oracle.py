@@ -3,9 +3,11 @@ all-distinct parameter values, in 2D and 3D, with obstacles, input bounds and ri
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import oracle
@@ -136,3 +138,30 @@ def test_broadcast_waiting_equals_oracle(seed, n, d):
     np.testing.assert_allclose(ctl.waiting(x, g, r, -3.0 * e), still, rtol=1e-12)
     assert np.all(ctl.waiting(x, g, r, 3.0 * e) <= still)
     assert Controller("adaptive", random_params(rng, "paper")).waiting(x, g, r, u) is None
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(2, 6), d=st.sampled_from([2, 3]))
+def test_agents_with_robot_limits_use_their_own_cbf_rate(seed, n, d):
+    """An agent with robot limit rows (a profile) has CBF rows and risk with α_r, the others with α (roundabout):
+    kernel rows (all but the limit rows) equal the oracle's, and the CBF bounds differ between the two rates."""
+    rng = np.random.default_rng(seed)
+    x, g, r, Q, u = random_world(rng, n, d)
+    p = random_params(rng, "roundabout")
+    base = observe(x, g, r, Q, u)
+    limited = rng.uniform(size=n) < 0.5
+    limited[0] = True
+    L = 3
+    la = np.where(limited[:, None, None], rng.normal(size=(n, L, d)), 0.0)
+    obs = dataclasses.replace(base, limit_A=la, limit_b=np.full((n, L), 50.0))
+    ctl = Controller("adaptive", p)
+    qk, qo, q1 = ctl.build(obs), oracle.build(p, "adaptive", obs), ctl.build(base)
+    m = qo.present
+    np.testing.assert_allclose(qk.A[:, :m.shape[1]][m], qo.A[m], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(qk.b[:, :m.shape[1]][m], qo.b[m], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(qk.risk, qo.risk, rtol=1e-9, atol=1e-12)
+    lay = ctl.layout(obs.mask.shape[1], d)
+    sensed = obs.mask[0]
+    if sensed.any():  # agent 0's CBF bounds W α_r h against W α h without its limits (h > 0 in random worlds)
+        ratio = qk.b[0, lay.cbf][sensed] / q1.b[0, lay.cbf][sensed]
+        np.testing.assert_allclose(ratio, p.alpha_robot / p.alpha, rtol=1e-9)

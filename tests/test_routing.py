@@ -14,7 +14,7 @@ from conftest import drive_agents, random_params
 from deadlock_cbf import Controller, InvalidParameterError, Params, compute_metrics, preset, simulate
 from deadlock_cbf.agent import Agent
 from deadlock_cbf.classes import bent_corridor, wall
-from deadlock_cbf.routing import GRID_CLEARANCE, WALL, Router, segment_clearance, walls
+from deadlock_cbf.routing import GRID_CLEARANCE, WALL, Router, closed_map, segment_clearance, walls
 from deadlock_cbf.scenarios import Scenario
 
 
@@ -125,12 +125,42 @@ def test_walls_are_on_the_map_posts_are_not():
     r = rng.uniform(0.5, 2.0)
     ox, orad = _fence(r)
     assert walls(ox, orad, r).all()
-    posts = np.array([[0.0, 0.0], [3.0 * r, 0.0], [6.0 * r, 0.0]])  # a 2r-wide way between posts of radius r/2
+    posts = np.array([[0.0, 0.0], [3.05 * r, 0.0], [6.1 * r, 0.0]])  # a way just over 2r between posts of radius r/2
     assert not walls(posts, np.full(3, 0.5 * r), r).any()
     big, edge = np.array([[0.0, 0.0]]), WALL * r / (2.0 * math.sqrt(2.0))  # a disc's box diagonal is 2√2 R
     assert walls(big, np.array([1.02 * edge]), r).all() and not walls(big, np.array([0.98 * edge]), r).any()
     router = Router(np.array([[5.0 * r, 0.0]]), np.array([r]), posts, np.full(3, 0.5 * r))
     assert not router.active
+
+
+@pytest.mark.parametrize("scale", [0.3, 1.0, 2.5])
+def test_a_gap_narrower_than_the_agent_is_closed_on_its_map(scale):
+    """A post beside a wall's end: a gap narrower than the agent's diameter is closed on the map by a filler disc, the
+    routed goal leads round the post (a route longer than the straight line) and an agent gets home that way; a gap
+    wider than the diameter stays open, and the goal beyond it is in sight."""
+    r = scale
+    ox, orad = _fence(r)  # x = 0, from y = −20r to 3r
+    top = float(ox[:, 1].max() + orad.max())
+    for gap, closed in ((1.5 * r, True), (2.6 * r, False)):
+        post_r = 0.9 * r
+        post = np.array([[0.0, top + gap + post_r]])
+        allx, allr = np.concatenate([ox, post]), np.concatenate([orad, [post_r]])
+        on_map = walls(allx, allr, r)
+        assert on_map[-1] == closed  # the post joins the wall's cluster only when the agent cannot pass between
+        wx, wr = closed_map(allx, allr, r)
+        fillers = wx[on_map.sum():]
+        assert (len(fillers) > 0) == closed
+        if closed:  # each filler sits in the gap: between the wall's end and the post
+            assert np.all((fillers[:, 1] > top - 1e-9) & (fillers[:, 1] < top + gap + 1e-9))
+        start, goal = np.array([-6.0 * r, top + 0.5 * gap]), np.array([6.0 * r, top + 0.5 * gap])
+        routed = Router(goal[None], np.array([r]), allx, allr, points=start[None]).goals(start[None])[0]
+        if closed:
+            assert np.linalg.norm(routed - start) > 13.0 * r
+            sc = Scenario(name="post-by-a-wall", starts=start[None], goals=goal[None], radii=np.array([r]),
+                          obstacles_x=allx, obstacles_r=allr, steps=1200)
+            assert compute_metrics(simulate(sc, Controller("adaptive"), stop_when_settled=True))["all_reached"]
+        else:
+            assert np.array_equal(routed, goal)
 
 
 def test_route_parameter():

@@ -3,6 +3,8 @@ input bounds, sensing radius, both presets, every method); and the step checks t
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -43,6 +45,13 @@ def test_dt_and_sensing_are_checked_against_the_rates():
         simulate(sc, Controller("adaptive", preset("paper").replace(sensing_radius=6.0)))
     with pytest.raises(ScenarioError, match="kappa_theta"):
         simulate(Scenario(name="s", starts=sc.starts, goals=sc.goals, radii=sc.radii, dt=0.2), Controller())
+    from deadlock_cbf.robots import RobotProfile
+
+    robot = dataclasses.replace(sc, robot=RobotProfile("holonomic", v_max=1.0, a_max=1.0), dt=0.05)
+    with pytest.raises(ScenarioError, match="alpha_robot = 30 1/s"):  # the rate of the agents with a profile
+        simulate(robot, Controller("adaptive", preset("roundabout").replace(alpha_robot=30.0)))
+    simulate(dataclasses.replace(robot, robot=None), Controller("adaptive", preset("roundabout").replace(
+        alpha_robot=30.0)), steps=2)  # without a profile α_r is not read
     with pytest.raises(ScenarioError, match="heading of agent 0 must be finite"):
         Scenario(name="u", starts=sc.starts, goals=sc.goals, radii=sc.radii, dynamics="unicycle",
                  headings=np.array([np.nan, 0.0]))

@@ -38,17 +38,21 @@ def check_run_size(n: int, d: int, steps: object, sensing_radius: float | None) 
 def check_step_safety(scenario: Scenario, params: Params) -> None:
     """Refuse a step ``dt`` the discrete-time guarantees do not cover (:class:`ScenarioError` with the fix).
 
-    * α·dt ≤ 1: with h convex in x_i − x_j, h⁺ ≥ h + dt·ḣ ≥ (1 − α dt) h ≥ 0 (single integrators, and unicycles
-      through the exact mapping, whose controlled point moves by exactly dt·u);
+    * α·dt ≤ 1 (and α_r·dt ≤ 1 for agents with a robot profile): with h convex in x_i − x_j,
+      h⁺ ≥ h + dt·ḣ ≥ (1 − α dt) h ≥ 0 (single integrators, and unicycles through the exact mapping, whose controlled
+      point moves by exactly dt·u);
     * κ_θ·dt ≤ 1 (roundabout): the same for the CBF that keeps the rotation angle in [0, θ_cap];
     * with a sensing radius r_s, nothing an agent does not sense may reach it within one step: two agents may each
       move √d·u_max·dt, so √d·u_max·dt ≤ (r_s − r_max)/2 — which needs ``u_max``.
     """
     dt = scenario.dt
-    if params.alpha * dt > 1.0:
-        raise ScenarioError(
-            f"dt = {dt:g} s with alpha = {params.alpha:g} 1/s: the discrete-time CBF guarantee needs alpha·dt <= 1; "
-            f"use dt <= {1.0 / params.alpha:.3g} s or alpha <= {1.0 / dt:.3g}")
+    rates = [("alpha", params.alpha)] + ([("alpha_robot", params.alpha_robot)]
+                                         if params.formulation == "roundabout" and scenario.robot is not None else [])
+    for name, rate in rates:
+        if rate * dt > 1.0:
+            raise ScenarioError(
+                f"dt = {dt:g} s with {name} = {rate:g} 1/s: the discrete-time CBF guarantee needs {name}·dt <= 1; "
+                f"use dt <= {1.0 / rate:.3g} s or {name} <= {1.0 / dt:.3g}")
     if params.formulation == "roundabout" and params.kappa_theta * dt > 1.0:
         raise ScenarioError(
             f"dt = {dt:g} s with kappa_theta = {params.kappa_theta:g} 1/s: the rotation-state CBF needs "

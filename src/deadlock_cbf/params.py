@@ -67,6 +67,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "speed_factor": ("κ_u", "-", "speed bound ‖u‖∞ ≤ κ_u γ max(‖x − g‖, r) as QP rows"),
     "escape_angle": ("θ_esc", "rad", "a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
     "stall_speed": ("ν", "-", "stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
+    "alpha_robot": ("α_r", "1/s", "CBF rate α (Eq. 17, 20b) of an agent with a robot profile (limit rows), which "
+                    "must brake within its acceleration limits"),
     "route": ("-", "-", '"geodesic": where a static obstacle hides the goal, steer along the shortest path round the '
               'obstacles (deadlock_cbf.routing); "none": straight at the goal (Eq. 7)'),
     "clf_mode": ("-", "-", '"slack": the CLF row with slack δ in the QP (Eq. 20a); "track": the optimum of the CLF '
@@ -74,7 +76,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
 }
 
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
-             "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed", "activation_range", "speed_factor")
+             "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed", "activation_range", "speed_factor",
+             "alpha_robot")
 _NONNEGATIVE = ("epsilon", "phi", "margin")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
 _RESPONSIBILITIES = ("equal", "risk")
@@ -92,7 +95,7 @@ class Params:
     """
 
     gamma: float = 1.0
-    alpha: float = 1.0
+    alpha: float = 3.0
     beta: float = 1.0
     p: float = 4.0
     q: float = 2.5
@@ -121,6 +124,7 @@ class Params:
     speed_factor: float = 1.0
     escape_angle: float = 0.9 * math.pi
     stall_speed: float = 0.1
+    alpha_robot: float = 1.0
     clf_mode: str = "slack"
     route: str = "geodesic"
 

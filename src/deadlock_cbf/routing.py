@@ -19,6 +19,10 @@ second order) once per agent at the start; g̃_i follows the descent direction �
 between cell centres, so it turns smoothly round corners (ρ_g < ρ_v < 1: the grid keeps a one-agent gap open; the
 routed goal is a direction, the CBF rows keep the agent safe).  Each agent plans alone, on the static map it is
 given — routing is decentralized like the rest of the controller; movers and other agents are not on the map.
+The map holds the walls (:func:`walls`), and it closes every gap between two of them narrower than the agent
+(surfaces closer than 2r_i) with a filler disc (:func:`closed_map`): the grid's clearance ρ_g < 1 keeps a one-agent
+gap open, and without the fillers it also kept open gaps the agent cannot pass (a post beside a wall's end), into
+which the route then led.
 Shapes: agent axis first, x (N, d) with d = 2 or 3, lengths in the scenario's unit.
 """
 
@@ -36,7 +40,7 @@ from scipy.spatial import cKDTree
 
 from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 
-__all__ = ["Router", "segment_clearance"]
+__all__ = ["Router", "segment_clearance", "walls", "closed_map"]
 
 Array = NDArray[np.float64]
 
@@ -188,17 +192,25 @@ def _gradient(value: Array, cell: float) -> list[Array]:
     return out
 
 
+def _closed_gaps(ox: Array, orad: Array, radius: float) -> NDArray[np.int_]:
+    """Pairs (P, 2) of obstacles whose surfaces are closer than 2r (an agent of ``radius`` cannot pass between them)
+    but do not overlap."""
+    if len(orad) < 2:
+        return np.zeros((0, 2), dtype=int)
+    pairs = cKDTree(ox).query_pairs(2.0 * orad.max() + 2.0 * radius, output_type="ndarray")
+    if len(pairs) == 0:
+        return pairs.reshape(0, 2)
+    gap = np.linalg.norm(ox[pairs[:, 0]] - ox[pairs[:, 1]], axis=1) - orad[pairs[:, 0]] - orad[pairs[:, 1]]
+    return pairs[gap < 2.0 * radius]
+
+
 def walls(ox: Array, orad: Array, radius: float) -> NDArray[np.bool_]:
     """Which obstacles (M,) are on the route's map of an agent of ``radius``: those of a cluster — discs closer than
-    2ρ_g r, through which the agent's grid has no way — whose bounding box has a diagonal over WALL·r.  Smaller
-    clusters (posts, single discs of the agent's size) are left to the local controller, which turns round them."""
+    2r, between which the agent cannot pass — whose bounding box has a diagonal over WALL·r.  Smaller clusters
+    (posts, single discs of the agent's size) are left to the local controller, which turns round them."""
     if len(orad) == 0:
         return np.zeros(0, dtype=bool)
-    reach = 2.0 * orad.max() + 2.0 * GRID_CLEARANCE * radius
-    pairs = cKDTree(ox).query_pairs(reach, output_type="ndarray")
-    if len(pairs):
-        gap = np.linalg.norm(ox[pairs[:, 0]] - ox[pairs[:, 1]], axis=1) - orad[pairs[:, 0]] - orad[pairs[:, 1]]
-        pairs = pairs[gap < 2.0 * GRID_CLEARANCE * radius]
+    pairs = _closed_gaps(ox, orad, radius)
     m = len(orad)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])) if len(pairs) else ([], ([], [])),
                        shape=(m, m))
@@ -210,6 +222,33 @@ def walls(ox: Array, orad: Array, radius: float) -> NDArray[np.bool_]:
         hi = (ox[members] + orad[members, None]).max(axis=0)
         keep[members] = np.linalg.norm(hi - lo) > WALL * radius
     return keep
+
+
+def closed_map(ox: Array, orad: Array, radius: float) -> tuple[Array, Array]:
+    """The route's map (centres (M', d), radii (M',)) of an agent of ``radius``: the walls (:func:`walls`) and,
+    between two of them closer than 2r whose surfaces do not touch, a filler disc that closes the gap (centred
+    between the surfaces, radius half the gap) — a gap the agent cannot pass is closed on its map, for the grid and
+    the sight test alike.  A filler whose centre lies inside a wall disc closes nothing (two discs of one wall a few
+    apart), nor one whose centre a wider filler covers: both are left out."""
+    on_map = walls(ox, orad, radius)
+    wx, wr = ox[on_map], orad[on_map]
+    pairs = _closed_gaps(wx, wr, radius)
+    a, b = wx[pairs[:, 0]], wx[pairs[:, 1]]
+    dist = np.linalg.norm(b - a, axis=1)
+    gap = dist - wr[pairs[:, 0]] - wr[pairs[:, 1]]
+    open_ = gap > 0.0
+    a, b, dist, gap, ra = a[open_], b[open_], dist[open_], gap[open_], wr[pairs[open_, 0]]
+    centre = a + (b - a) * ((ra + 0.5 * gap) / dist)[:, None]
+    keep: list[int] = []
+    if len(centre):
+        walls_near = cKDTree(wx).query_ball_point(centre, wr.max())
+        for k in np.argsort(-gap):  # the widest first; one whose centre another filler covers is left out too
+            if np.any(np.linalg.norm(wx[walls_near[k]] - centre[k], axis=1) < wr[walls_near[k]]):
+                continue
+            if keep and np.any(np.linalg.norm(centre[keep] - centre[k], axis=1) < 0.5 * gap[keep]):
+                continue
+            keep.append(int(k))
+    return np.concatenate([wx, centre[keep]]), np.concatenate([wr, 0.5 * gap[keep] + 1e-6 * radius])
 
 
 class _Plan(NamedTuple):
@@ -252,9 +291,8 @@ class Router:
             cover = np.concatenate([self.goals_[self.groups == g], pts[pgroups == g]])
             for radius in np.unique(self.radii[self.groups == g]):
                 agents = np.flatnonzero((self.groups == g) & (self.radii == radius))
-                on_map = walls(ox, orad, float(radius))
-                if on_map.any():
-                    wx, wr = ox[on_map], orad[on_map]
+                wx, wr = closed_map(ox, orad, float(radius))
+                if len(wr):
                     field = _Field(wx, wr, float(radius), self.goals_[agents], cover)
                     self._plans.append(_Plan(agents, self.goals_[agents], self.radii[agents], wx, wr, field))
 

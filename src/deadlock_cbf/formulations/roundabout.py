@@ -26,6 +26,12 @@ the evidence):
   and it moves the goal it steers to away from them, ĝ_i = g_i + ROOM r_i (1 − gate_i⁰) p_i / max(1, ‖p_i‖),
   p_i = Σ_{j agent} w_ij waiting_j (x_i − x_j)/‖x_i − x_j‖, gate_i⁰ its own gate: at most ROOM radii, only near its
   goal, back as soon as they stop waiting (the CLF, the speed bound and the 3D axis read ĝ_i; not ``clf-cbf``);
+* yield (a frozen pair passes one at a time): every agent orders its neighbours by one common order, π(x) = cᵀx for
+  a fixed unit vector c (PRIORITY), which each computes from sensed positions alone; an agent that waits itself
+  backs away from the waiting agents ahead of it, ĝ_i ← ĝ_i + Y_i (x_i + ROOM r_i q̂_i − ĝ_i),
+  Y_i = (waiting_i · max_{j ahead} w_ij waiting_j)^YIELD, q_i = Σ_{j ahead} w_ij waiting_j (x_i − x_j)/‖x_i − x_j‖:
+  of two agents frozen face to face in a one-agent gap exactly one backs off, and backing away from x_j raises
+  π(x_j) − π(x_i) further, so the order it acted on holds while it acts (not ``clf-cbf``);
 * obstacles only where stalled: the proximity that switches the resolution on is w_i = max(max_{j agent} w_j,
   s_i · max_{j obstacle} w_j) — beside a wall an agent that moves slides towards its goal as plain CLF-CBF does
   (turning its goal along the wall drove agents away from gaps), and it turns only where it stalls;
@@ -107,6 +113,7 @@ class RoundaboutGains(NamedTuple):
     activation_range: float
     speed_factor: float
     track: bool  #: clf_mode "track"
+    alpha_robot: float  #: α of an agent with robot limit rows
 
 
 @njit(cache=True, inline="always")
@@ -116,12 +123,14 @@ def _proximity(h, rsum):
 
 
 @njit(cache=True, inline="always")
-def _neighbors(g, obs, i, hs, grads, centroid, away, push):
+def _neighbors(g, obs, i, hs, grads, centroid, away, push, yv):
     """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,), Σ_{j obstacle} w_j (x_j − x_i) into
-    away (d,), Σ_{j agent} w_j waiting_j (x_i − x_j)/‖x_i − x_j‖ into push (d,).
+    away (d,), Σ_{j agent} w_j waiting_j (x_i − x_j)/‖x_i − x_j‖ into push (d,) and the same sum over the agents
+    ahead of i in the common order (π(x_j) > π(x_i)) into yv (d,).
 
     Returns (R_i = max_j −(ḣ_ij + α h_ij)/(r_i + r_j)², number sensed, max_j w_j over agents, Σ_j w_j, max_j w_j over
-    obstacles, max_{j agent} w_j waiting_j) with the proximity weight w_j = exp(−max(h_ij/(r_i + r_j)², 0)).
+    obstacles, max_{j agent} w_j waiting_j, the same max over the agents ahead) with the proximity weight
+    w_j = exp(−max(h_ij/(r_i + r_j)², 0)).
     """
     xi, ri = obs.x[i], obs.radius[i]
     worst = -np.inf
@@ -133,6 +142,10 @@ def _neighbors(g, obs, i, hs, grads, centroid, away, push):
     centroid[:] = 0.0
     away[:] = 0.0
     push[:] = 0.0
+    yv[:] = 0.0
+    w_yield = 0.0
+    pri = _priority(xi)
+    alpha = _alpha(g, obs, i)
     for j in range(obs.other_x.shape[1]):
         rsum = ri + obs.other_radius[i, j] + g.margin
         hs[j] = pair_barrier(g, xi, obs.other_x[i, j], rsum, grads[j])
@@ -140,7 +153,7 @@ def _neighbors(g, obs, i, hs, grads, centroid, away, push):
             continue
         count += 1
         hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j])
-        worst = max(worst, risk_term(hdot, hs[j], g.alpha) / (rsum * rsum))
+        worst = max(worst, risk_term(hdot, hs[j], alpha) / (rsum * rsum))
         w = _proximity(hs[j], rsum)
         if obs.other_static[i, j]:
             w_obstacles = max(w_obstacles, w)
@@ -153,12 +166,41 @@ def _neighbors(g, obs, i, hs, grads, centroid, away, push):
             dist = np.sqrt(max(hs[j] + rsum * rsum, 1e-300))  # ‖x_i − x_j‖
             for a in range(xi.shape[0]):
                 push[a] += ww * (xi[a] - obs.other_x[i, j, a]) / dist
+            if _priority(obs.other_x[i, j]) > pri:
+                w_yield = max(w_yield, ww)
+                for a in range(xi.shape[0]):
+                    yv[a] += ww * (xi[a] - obs.other_x[i, j, a]) / dist
         wsum += w
         for a in range(xi.shape[0]):
             centroid[a] += w * obs.other_x[i, j, a]
-    return worst, count, w_agents, wsum, w_obstacles, w_waiting
+    return worst, count, w_agents, wsum, w_obstacles, w_waiting, w_yield
 
 
+@njit(cache=True, inline="always")
+def _alpha(g, obs, i):
+    """The CBF rate of agent i: α_r where it has robot limit rows (a profile: it brakes within its limits), else α."""
+    for r in range(obs.limit_A.shape[1]):
+        for c in range(obs.limit_A.shape[2]):
+            if obs.limit_A[i, r, c] != 0.0:
+                return g.alpha_robot
+    return g.alpha
+
+
+@njit(cache=True, inline="always")
+def _priority(x):
+    """π(x) = cᵀx, the common order of the yield rule (c: PRIORITY, by dimension)."""
+    s = 0.0
+    for a in range(x.shape[0]):
+        s += PRIORITY[x.shape[0] - 2, a] * x[a]
+    return s
+
+
+#: the unit vector c of the common order π(x) = cᵀx (row 0: 2D, row 1: 3D) — any fixed direction serves, one not
+#: along an axis keeps axis-aligned corridors from ties
+PRIORITY = np.array([[0.6, 0.8, 0.0], [0.48, 0.64, 0.6]])
+#: sharpness of the yield rule: Y = (waiting_i · max_{j ahead} w_ij waiting_j)^YIELD — only a frozen pair in
+#: contact yields fully
+YIELD = 4.0
 #: how far [radii] an agent at its goal moves the goal it steers to, away from waiting neighbours (make room)
 ROOM = 1.5
 
@@ -208,15 +250,21 @@ def _stall(speed, ri, gate, gamma, stall_speed):
     return np.exp(-(speed / (stall_speed * gamma * ri)) ** 2) * gate
 
 
+@njit(cache=True, inline="always")
+def _waits(x, goal, u, ri, gamma, goal_gate, stall_speed):
+    """waiting_i of one agent at x (d,) with its goal (d,) and broadcast velocity ū (d,)."""
+    dist2, toward = 0.0, 0.0
+    for a in range(x.shape[0]):
+        dist2 += (x[a] - goal[a]) ** 2
+        toward += u[a] * (goal[a] - x[a])
+    progress = max(toward, 0.0) / np.sqrt(dist2) if dist2 > 0.0 else 0.0  # max(ūᵀe, 0)
+    return _stall(progress, ri, _gate(dist2, ri, goal_gate), gamma, stall_speed)
+
+
 @njit(cache=True)
 def _waiting_all(x, goal, radius, u, gamma, goal_gate, stall_speed, out):
     for i in range(x.shape[0]):
-        dist2, toward = 0.0, 0.0
-        for a in range(x.shape[1]):
-            dist2 += (x[i, a] - goal[i, a]) ** 2
-            toward += u[i, a] * (goal[i, a] - x[i, a])
-        progress = max(toward, 0.0) / np.sqrt(dist2) if dist2 > 0.0 else 0.0  # max(ūᵀe, 0)
-        out[i] = _stall(progress, radius[i], _gate(dist2, radius[i], goal_gate), gamma, stall_speed)
+        out[i] = _waits(x[i], goal[i], u[i], radius[i], gamma, goal_gate, stall_speed)
 
 
 def waiting(p: Params, x: Array, goal: Array, radius: Array, u: Array) -> Array:
@@ -234,7 +282,7 @@ def waiting(p: Params, x: Array, goal: Array, radius: Array, u: Array) -> Array:
 def risk(g, obs, i):
     """The scale-free worst-neighbour risk R_i (what agent i broadcasts)."""
     K, d = obs.other_x.shape[1], obs.x.shape[1]
-    return _neighbors(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d), np.empty(d), np.empty(d))[0]
+    return _neighbors(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d), np.empty(d), np.empty(d), np.empty(d))[0]
 
 
 @njit(cache=True)
@@ -242,7 +290,7 @@ def rows(g, obs, i, qp):
     """Agent i's roundabout QP into row i of ``qp`` (module docstring)."""
     d, K, k = obs.x.shape[1], obs.other_x.shape[1], qp.A.shape[2] - obs.x.shape[1] - 1
     A, b, present = cleared(qp, i)
-    buf = np.empty(K * (d + 1) + d * (k + 10) + k + d * d)
+    buf = np.empty(K * (d + 1) + d * (k + 11) + k + d * d)
     hs, grads = buf[:K], buf[K:K * (d + 1)].reshape((K, d))
     o = K * (d + 1)
     centroid, a, work = buf[o:o + d], buf[o + d:o + 2 * d], buf[o + 2 * d:o + 6 * d]
@@ -251,10 +299,12 @@ def rows(g, obs, i, qp):
     o += d * (k + 8)
     dvq, Qi = buf[o:o + k], buf[o + k:o + k + d * d].reshape((d, d))
     o += k + d * d
-    push, gi = buf[o:o + d], buf[o + d:o + 2 * d]
+    push, gi, yv = buf[o:o + d], buf[o + d:o + 2 * d], buf[o + 2 * d:o + 3 * d]
     xi, ri = obs.x[i], obs.radius[i]
-    R, count, w_agents, wsum, w_obstacles, w_waiting = _neighbors(g, obs, i, hs, grads, centroid, away, push)
+    R, count, w_agents, wsum, w_obstacles, w_waiting, w_yield = _neighbors(g, obs, i, hs, grads, centroid, away, push,
+                                                                           yv)
     own = _gate(goal_clf(xi, obs.goal[i]), ri, g.goal_gate)
+    alpha = _alpha(g, obs, i)
     gate = max(own, w_waiting)  # give way: a waiting neighbour close by reopens the gate
     pn = 0.0
     for c in range(d):
@@ -262,6 +312,13 @@ def rows(g, obs, i, qp):
     room = ROOM * ri * (1.0 - own) / max(1.0, np.sqrt(pn)) if g.method > 0 else 0.0  # clf-cbf stays plain
     for c in range(d):
         gi[c] = obs.goal[i, c] + room * push[c]
+    yn = 0.0
+    for c in range(d):
+        yn += yv[c] * yv[c]
+    if g.method > 0 and yn > 0.0:  # yield: stalled itself, back away from the stalled agents ahead (not clf-cbf)
+        y = (_waits(xi, obs.goal[i], obs.u_last[i], ri, g.gamma, g.goal_gate, g.stall_speed) * w_yield) ** YIELD
+        for c in range(d):
+            gi[c] += y * (xi[c] + ROOM * ri * yv[c] / np.sqrt(yn) - gi[c])
     dist2 = goal_clf(xi, gi)
     speed = 0.0
     for c in range(d):
@@ -303,7 +360,7 @@ def rows(g, obs, i, qp):
             static = obs.other_static[i, j]
             w = responsibility(R, obs.other_risk[i, j], static, g.by_risk)
             rate = other_rate(grads[j], obs.other_u[i, j], static)
-            b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, g.alpha, rate)
+            b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, alpha, rate)
             present[1 + j] = True
     r = 1 + 2 * K
     if g.u_max > 0.0:
@@ -338,7 +395,7 @@ def _gains(p: Params, method: str, d: int) -> RoundaboutGains:
         alpha=p.alpha, p=p.p, q=p.q, c=p.c, steepness=p.steepness, theta_max=p.theta_max, omega_max=p.omega_max,
         k_theta=p.k_theta, kappa_theta=p.kappa_theta, goal_gate=p.goal_gate, escape_angle=p.escape_angle,
         stall_speed=p.stall_speed, activation_range=p.activation_range, speed_factor=p.speed_factor,
-        track=p.clf_mode == "track")
+        track=p.clf_mode == "track", alpha_robot=p.alpha_robot)
 
 
 @njit(cache=True)
@@ -368,7 +425,7 @@ def _broadcast(p: Params, previous: Array, u: Array, dt: float) -> Array:
 FORMULATION = Formulation(
     name="roundabout",
     parameters=("theta_max", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "activation_range",
-                "speed_factor", "escape_angle", "stall_speed", "clf_mode"),
+                "speed_factor", "escape_angle", "stall_speed", "clf_mode", "alpha_robot"),
     gains=_gains, n_extra=N_EXTRA, next_rotation=_next_rotation, broadcast_velocity=_broadcast,
     initial_angle=lambda p: 0.0, scalar_rate=True, soft_fallback=True, waiting=waiting,
 )
