@@ -76,6 +76,7 @@ from ..equations.risk import indicator, responsibility, risk_term
 from ..equations.rows import box_rows, cbf_row, cleared, clf_row, cost, track_clf
 from ..equations.so import axis_rotation, rotation_angle, turn_axis
 from .base import METHOD_CODE, Array, Formulation
+from .give_way import ROOM, YIELD, _gate, _priority, _stall, _waits, waiting
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -186,24 +187,6 @@ def _alpha(g, obs, i):
     return g.alpha
 
 
-@njit(cache=True, inline="always")
-def _priority(x):
-    """π(x) = cᵀx, the common order of the yield rule (c: PRIORITY, by dimension)."""
-    s = 0.0
-    for a in range(x.shape[0]):
-        s += PRIORITY[x.shape[0] - 2, a] * x[a]
-    return s
-
-
-#: the unit vector c of the common order π(x) = cᵀx (row 0: 2D, row 1: 3D) — any fixed direction serves, one not
-#: along an axis keeps axis-aligned corridors from ties
-PRIORITY = np.array([[0.6, 0.8, 0.0], [0.48, 0.64, 0.6]])
-#: sharpness of the yield rule: Y = (waiting_i · max_{j ahead} w_ij waiting_j)^YIELD — only a frozen pair in
-#: contact yields fully
-YIELD = 4.0
-#: how far [radii] an agent at its goal moves the goal it steers to, away from waiting neighbours (make room)
-ROOM = 1.5
-
 #: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
 CLOSED = 1e-3
 #: an open rotation switches to the obstacles' side only when |sin ∠(g − x, x̄_obs − x)| exceeds this (hysteresis)
@@ -235,47 +218,6 @@ def _sense(obs, i, away, theta, obstacles_lead):
         if strength > SIDE_SWITCH or abs(theta) <= CLOSED:
             sense = side
     return sense
-
-
-@njit(cache=True, inline="always")
-def _gate(dist2, ri, goal_gate):
-    """gate_i = 1 − exp(−‖x_i − g_i‖² / (κ_g r_i)²): 0 at the goal, → 1 away from it."""
-    return 1.0 - np.exp(-dist2 / (goal_gate * ri) ** 2)
-
-
-@njit(cache=True, inline="always")
-def _stall(speed, ri, gate, gamma, stall_speed):
-    """exp(−(v/(ν γ r_i))²) · gate_i: s_i with v = ‖ū_i‖ (stalled away from the goal), waiting_i with v the speed
-    towards the goal (no progress away from it)."""
-    return np.exp(-(speed / (stall_speed * gamma * ri)) ** 2) * gate
-
-
-@njit(cache=True, inline="always")
-def _waits(x, goal, u, ri, gamma, goal_gate, stall_speed):
-    """waiting_i of one agent at x (d,) with its goal (d,) and broadcast velocity ū (d,)."""
-    dist2, toward = 0.0, 0.0
-    for a in range(x.shape[0]):
-        dist2 += (x[a] - goal[a]) ** 2
-        toward += u[a] * (goal[a] - x[a])
-    progress = max(toward, 0.0) / np.sqrt(dist2) if dist2 > 0.0 else 0.0  # max(ūᵀe, 0)
-    return _stall(progress, ri, _gate(dist2, ri, goal_gate), gamma, stall_speed)
-
-
-@njit(cache=True)
-def _waiting_all(x, goal, radius, u, gamma, goal_gate, stall_speed, out):
-    for i in range(x.shape[0]):
-        out[i] = _waits(x[i], goal[i], u[i], radius[i], gamma, goal_gate, stall_speed)
-
-
-def waiting(p: Params, x: Array, goal: Array, radius: Array, u: Array) -> Array:
-    """waiting_i (N,) ∈ [0, 1] of agents at ``x`` (N, d) with goals (N, d), radii (N,) and broadcast velocities ū
-    (N, d) [length/s]: how much each makes no progress towards its goal while away from it (module docstring, give
-    way)."""
-    out = np.empty(x.shape[0])
-    c_ = np.ascontiguousarray
-    _waiting_all(c_(x, dtype=float), c_(goal, dtype=float), c_(radius, dtype=float), c_(u, dtype=float), p.gamma,
-                 p.goal_gate, p.stall_speed, out)
-    return out
 
 
 @njit(cache=True)
