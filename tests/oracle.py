@@ -101,7 +101,7 @@ def assemble(p, clf, h, grad_h, aux, zeta, weight, mask, aux_mask, static, u_oth
     b[:, 0] = -p.gamma * ((1.0 - zeta) * clf.V + zeta * clf.Vq)
     present[:, 0] = True
     A[:, lay.cbf, :d] = -grad_h
-    rate = p.alpha if alpha is None else alpha[:, None]
+    rate = p.alpha if alpha is None else alpha
     b[:, lay.cbf] = weight * rate * h - np.where(static, np.einsum("nkd,nkd->nk", grad_h, u_other), 0.0)
     present[:, lay.cbf] = mask
     if aux is not None:
@@ -180,16 +180,18 @@ def angle(Q):
 
 
 def roundabout_alpha(p, obs):
-    """α per agent (N,): α_r for an agent with robot limit rows (any nonzero row), α otherwise."""
+    """The CBF rate of each row (N, K): min(α, α_r) against a moving obstacle and for an agent with robot limit rows
+    (any nonzero row), α otherwise."""
     limited = np.zeros(len(obs.x), dtype=bool) if obs.limit_A is None else np.any(obs.limit_A != 0, axis=(1, 2))
-    return np.where(limited, p.alpha_robot, p.alpha)
+    moving = obs.other_static & np.any(others_u(obs) != 0, axis=2)
+    return np.where(moving | limited[:, None], min(p.alpha, p.alpha_robot), p.alpha)
 
 
 def roundabout_risk(p, obs):
     rs2 = (obs.radius[:, None] + obs.other_radius + p.margin) ** 2
     h, gh, _ = barrier(obs.x, obs.other_x, obs.radius[:, None] + obs.other_radius + p.margin)
     hdot = np.einsum("nkd,nkd->nk", gh, obs.u_last[:, None, :] - others_u(obs))
-    term = np.where(obs.mask, -(hdot + roundabout_alpha(p, obs)[:, None] * h) / rs2, -np.inf)
+    term = np.where(obs.mask, -(hdot + roundabout_alpha(p, obs) * h) / rs2, -np.inf)
     return term.max(axis=1, initial=-np.inf), h / rs2, h, gh
 
 

@@ -105,7 +105,7 @@ def test_faults_from_cli_and_yaml(tmp_path, capsys):
 
 def test_moving_obstacle_in_the_per_robot_api():
     """Observation(obstacle_u=...): a person or a robot that does not cooperate, with its velocity; the one-robot
-    path, the batch path and the oracle agree, and the CBF row carries −∇hᵀu_j."""
+    path, the batch path and the oracle agree, and the CBF row carries −∇hᵀu_j with the rate α_r."""
     import oracle
     from deadlock_cbf import Observation, ObservationBatch
 
@@ -120,7 +120,9 @@ def test_moving_obstacle_in_the_per_robot_api():
     row = qp.layout.cbf.start + 1  # the obstacle's slot, after the neighbour
     grad = 2.0 * (np.array([0.0, 0.0]) - np.array([4.0, 0.5]))
     h = 16.25 - 4.0
-    assert qp.b[0, row] == pytest.approx(ctl.params.alpha * h - grad @ np.array([-2.0, 0.0]))
+    # a moving obstacle's row has the conservative rate α_r (it makes no room), not the agents' α
+    assert ctl.params.alpha_robot != ctl.params.alpha
+    assert qp.b[0, row] == pytest.approx(ctl.params.alpha_robot * h - grad @ np.array([-2.0, 0.0]))
     static = Observation(x=[0.0, 0.0], goal=[10.0, 0.0], radius=1.0, Q=0.0, obstacle_x=[[4.0, 0.5]],
                          obstacle_radius=[1.0])
     assert not np.allclose(ctl.command(static).u, one.u)

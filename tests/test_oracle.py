@@ -143,12 +143,18 @@ def test_broadcast_waiting_equals_oracle(seed, n, d):
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10**6), n=st.integers(2, 6), d=st.sampled_from([2, 3]))
 def test_agents_with_robot_limits_use_their_own_cbf_rate(seed, n, d):
-    """An agent with robot limit rows (a profile) has CBF rows and risk with α_r, the others with α (roundabout):
-    kernel rows (all but the limit rows) equal the oracle's, and the CBF bounds differ between the two rates."""
+    """An agent with robot limit rows (a profile) has CBF rows and risk with α_r, the others with α, and every
+    agent's rows against a moving obstacle α_r (roundabout): kernel rows (all but the limit rows) equal the
+    oracle's, and the CBF bounds differ between the two rates."""
     rng = np.random.default_rng(seed)
     x, g, r, Q, u = random_world(rng, n, d)
     p = random_params(rng, "roundabout")
-    base = observe(x, g, r, Q, u)
+    ox = np.concatenate([x[:1] + 4.0 * r[0], x[:1] - 4.0 * r[0]])  # two obstacles near agent 0
+    base = observe(x, g, r, Q, u, ox, np.array([0.5, 0.7]) * r[0])
+    moving = base.other_static & base.mask
+    moving[:, np.flatnonzero(moving.any(axis=0))[:1]] = False  # one obstacle stays still
+    base = dataclasses.replace(base, other_u=np.where(moving[..., None], rng.normal(size=base.other_u.shape),
+                                                      base.other_u))
     limited = rng.uniform(size=n) < 0.5
     limited[0] = True
     L = 3
@@ -162,6 +168,7 @@ def test_agents_with_robot_limits_use_their_own_cbf_rate(seed, n, d):
     np.testing.assert_allclose(qk.risk, qo.risk, rtol=1e-9, atol=1e-12)
     lay = ctl.layout(obs.mask.shape[1], d)
     sensed = obs.mask[0]
+    sensed = sensed & ~base.other_static[0]
     if sensed.any():  # agent 0's CBF bounds W α_r h against W α h without its limits (h > 0 in random worlds)
         ratio = qk.b[0, lay.cbf][sensed] / q1.b[0, lay.cbf][sensed]
         np.testing.assert_allclose(ratio, p.alpha_robot / p.alpha, rtol=1e-9)

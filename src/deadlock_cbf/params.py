@@ -67,8 +67,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "speed_factor": ("κ_u", "-", "speed bound ‖u‖∞ ≤ κ_u γ max(‖x − g‖, r) as QP rows"),
     "escape_angle": ("θ_esc", "rad", "a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
     "stall_speed": ("ν", "-", "stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
-    "alpha_robot": ("α_r", "1/s", "CBF rate α (Eq. 17, 20b) of an agent with a robot profile (limit rows), which "
-                    "must brake within its acceleration limits"),
+    "alpha_robot": ("α_r", "1/s", "cap on the CBF rate α (Eq. 17, 20b) of an agent with a robot profile (limit rows: "
+                    "it must brake within them) and of every row against a moving obstacle (it makes no room)"),
     "route": ("-", "-", '"geodesic": where a static obstacle hides the goal, steer along the shortest path round the '
               'obstacles (deadlock_cbf.routing); "none": straight at the goal (Eq. 7)'),
     "clf_mode": ("-", "-", '"slack": the CLF row with slack δ in the QP (Eq. 20a); "track": the optimum of the CLF '

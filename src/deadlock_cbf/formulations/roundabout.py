@@ -154,7 +154,7 @@ def _neighbors(g, obs, i, hs, grads, centroid, away, push, yv):
             continue
         count += 1
         hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j])
-        worst = max(worst, risk_term(hdot, hs[j], alpha) / (rsum * rsum))
+        worst = max(worst, risk_term(hdot, hs[j], _pair_rate(g, obs, i, j, alpha)) / (rsum * rsum))
         w = _proximity(hs[j], rsum)
         if obs.other_static[i, j]:
             w_obstacles = max(w_obstacles, w)
@@ -178,12 +178,24 @@ def _neighbors(g, obs, i, hs, grads, centroid, away, push, yv):
 
 
 @njit(cache=True, inline="always")
+def _pair_rate(g, obs, i, j, alpha):
+    """The CBF rate of agent i's row against sensed other j: at most α_r against a moving obstacle (a mover, a robot
+    that does not cooperate, a pressed neighbour: it makes no room), else agent i's own rate ``alpha``."""
+    if obs.other_static[i, j]:
+        for a in range(obs.other_u.shape[2]):
+            if obs.other_u[i, j, a] != 0.0:
+                return min(alpha, g.alpha_robot)
+    return alpha
+
+
+@njit(cache=True, inline="always")
 def _alpha(g, obs, i):
-    """The CBF rate of agent i: α_r where it has robot limit rows (a profile: it brakes within its limits), else α."""
+    """The CBF rate of agent i: at most α_r where it has robot limit rows (a profile: it brakes within its limits),
+    else α."""
     for r in range(obs.limit_A.shape[1]):
         for c in range(obs.limit_A.shape[2]):
             if obs.limit_A[i, r, c] != 0.0:
-                return g.alpha_robot
+                return min(g.alpha, g.alpha_robot)
     return g.alpha
 
 
@@ -302,7 +314,7 @@ def rows(g, obs, i, qp):
             static = obs.other_static[i, j]
             w = responsibility(R, obs.other_risk[i, j], static, g.by_risk)
             rate = other_rate(grads[j], obs.other_u[i, j], static)
-            b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, alpha, rate)
+            b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, _pair_rate(g, obs, i, j, alpha), rate)
             present[1 + j] = True
     r = 1 + 2 * K
     if g.u_max > 0.0:
