@@ -114,7 +114,7 @@ class RoundaboutGains(NamedTuple):
     activation_range: float
     speed_factor: float
     track: bool  #: clf_mode "track"
-    alpha_robot: float  #: α of an agent with robot limit rows
+    alpha_robot: float  #: cap on α for an agent with robot limit rows and for its rows against moving obstacles
 
 
 @njit(cache=True, inline="always")
@@ -124,8 +124,9 @@ def _proximity(h, rsum):
 
 
 @njit(cache=True, inline="always")
-def _neighbors(g, obs, i, hs, grads, centroid, away, push, yv):
-    """Barrier terms into hs (K,), grads (K, d); Σ_j w_j x_j into centroid (d,), Σ_{j obstacle} w_j (x_j − x_i) into
+def _neighbors(g, obs, i, alpha, hs, grads, rates, centroid, away, push, yv):
+    """Barrier terms into hs (K,), grads (K, d), each sensed row's CBF rate (agent i's rate ``alpha``, or
+    :func:`_pair_rate`) into rates (K,); Σ_j w_j x_j into centroid (d,), Σ_{j obstacle} w_j (x_j − x_i) into
     away (d,), Σ_{j agent} w_j waiting_j (x_i − x_j)/‖x_i − x_j‖ into push (d,) and the same sum over the agents
     ahead of i in the common order (π(x_j) > π(x_i)) into yv (d,).
 
@@ -146,7 +147,6 @@ def _neighbors(g, obs, i, hs, grads, centroid, away, push, yv):
     yv[:] = 0.0
     w_yield = 0.0
     pri = _priority(xi)
-    alpha = _alpha(g, obs, i)
     for j in range(obs.other_x.shape[1]):
         rsum = ri + obs.other_radius[i, j] + g.margin
         hs[j] = pair_barrier(g, xi, obs.other_x[i, j], rsum, grads[j])
@@ -154,7 +154,8 @@ def _neighbors(g, obs, i, hs, grads, centroid, away, push, yv):
             continue
         count += 1
         hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j])
-        worst = max(worst, risk_term(hdot, hs[j], _pair_rate(g, obs, i, j, alpha)) / (rsum * rsum))
+        rates[j] = _pair_rate(g, obs, i, j, alpha)
+        worst = max(worst, risk_term(hdot, hs[j], rates[j]) / (rsum * rsum))
         w = _proximity(hs[j], rsum)
         if obs.other_static[i, j]:
             w_obstacles = max(w_obstacles, w)
@@ -236,7 +237,8 @@ def _sense(obs, i, away, theta, obstacles_lead):
 def risk(g, obs, i):
     """The scale-free worst-neighbour risk R_i (what agent i broadcasts)."""
     K, d = obs.other_x.shape[1], obs.x.shape[1]
-    return _neighbors(g, obs, i, np.empty(K), np.empty((K, d)), np.empty(d), np.empty(d), np.empty(d), np.empty(d))[0]
+    return _neighbors(g, obs, i, _alpha(g, obs, i), np.empty(K), np.empty((K, d)), np.empty(K), np.empty(d),
+                      np.empty(d), np.empty(d), np.empty(d))[0]
 
 
 @njit(cache=True)
@@ -244,9 +246,9 @@ def rows(g, obs, i, qp):
     """Agent i's roundabout QP into row i of ``qp`` (module docstring)."""
     d, K, k = obs.x.shape[1], obs.other_x.shape[1], qp.A.shape[2] - obs.x.shape[1] - 1
     A, b, present = cleared(qp, i)
-    buf = np.empty(K * (d + 1) + d * (k + 11) + k + d * d)
-    hs, grads = buf[:K], buf[K:K * (d + 1)].reshape((K, d))
-    o = K * (d + 1)
+    buf = np.empty(K * (d + 2) + d * (k + 11) + k + d * d)
+    hs, grads, rates = buf[:K], buf[K:K * (d + 1)].reshape((K, d)), buf[K * (d + 1):K * (d + 2)]
+    o = K * (d + 2)
     centroid, a, work = buf[o:o + d], buf[o + d:o + 2 * d], buf[o + 2 * d:o + 6 * d]
     ctr, away = buf[o + 6 * d:o + 7 * d], buf[o + 7 * d:o + 8 * d]
     dga = buf[o + 8 * d:o + d * (k + 8)].reshape((d, k))
@@ -255,10 +257,10 @@ def rows(g, obs, i, qp):
     o += k + d * d
     push, gi, yv = buf[o:o + d], buf[o + d:o + 2 * d], buf[o + 2 * d:o + 3 * d]
     xi, ri = obs.x[i], obs.radius[i]
-    R, count, w_agents, wsum, w_obstacles, w_waiting, w_yield = _neighbors(g, obs, i, hs, grads, centroid, away, push,
-                                                                           yv)
-    own = _gate(goal_clf(xi, obs.goal[i]), ri, g.goal_gate)
     alpha = _alpha(g, obs, i)
+    R, count, w_agents, wsum, w_obstacles, w_waiting, w_yield = _neighbors(g, obs, i, alpha, hs, grads, rates,
+                                                                           centroid, away, push, yv)
+    own = _gate(goal_clf(xi, obs.goal[i]), ri, g.goal_gate)
     gate = max(own, w_waiting)  # give way: a waiting neighbour close by reopens the gate
     pn = 0.0
     for c in range(d):
@@ -314,7 +316,7 @@ def rows(g, obs, i, qp):
             static = obs.other_static[i, j]
             w = responsibility(R, obs.other_risk[i, j], static, g.by_risk)
             rate = other_rate(grads[j], obs.other_u[i, j], static)
-            b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, _pair_rate(g, obs, i, j, alpha), rate)
+            b[1 + j] = cbf_row(A[1 + j], grads[j], hs[j], w, rates[j], rate)
             present[1 + j] = True
     r = 1 + 2 * K
     if g.u_max > 0.0:
