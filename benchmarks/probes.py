@@ -6,7 +6,10 @@
   fits), one agent crossing from x = −8 to x = +8 (starts and goals jittered by the seed);
 * ``parked in a gap``: the `gap` class's wall, one agent parked at its goal inside the one-agent gap, another
   crossing from x = −8 or −12;
-* ``doorway 5``: the built-in doorway with 5 agents (seeds 1…k: a rotated, jittered instance each), 3 000 steps.
+* ``doorway 5``: the built-in doorway with 5 agents (seeds 1…k: a rotated, jittered instance each), 3 000 steps;
+* ``bend, queues inverted``: the `bent-corridor` class (N = 8, seeds 1…k) with each queue's goals reversed — the
+  back of each queue goes farthest, past the agents parked ahead of it in a corridor two agents wide (the parked
+  agents must step aside).
 
 Each probe runs the default formulation's two resolution methods and plain ``clf-cbf``; it reports the instances
 with every agent home, collisions, and how far the parked agents moved from their goals.
@@ -46,6 +49,12 @@ def parked_in_gap(seed: int) -> Scenario:
                                radii=np.ones(2), steps=3000)
 
 
+def inverted_bend(seed: int) -> Scenario:
+    base = builtin("bent-corridor", 8, seed)
+    goals = np.concatenate([base.goals[:4][::-1], base.goals[4:][::-1]])  # the back of each queue goes farthest
+    return dataclasses.replace(base, goals=goals)
+
+
 def run(name: str, scenarios: list[Scenario], parked: slice) -> list[str]:
     lines = []
     for method in METHODS:
@@ -74,6 +83,7 @@ def main() -> None:
     lines += run("parked in a gap", [parked_in_gap(s) for s in seeds], slice(0, 1))
     lines += run("doorway 5", [dataclasses.replace(builtin("doorway", 5, s + 1), steps=3000) for s in seeds],
                  slice(0, 0))
+    lines += run("bend, queues inverted", [inverted_bend(s + 1) for s in seeds], slice(0, 0))
     write_report(args.out, lines)
 
 

@@ -49,3 +49,14 @@ def test_agents_start_and_end_clear_of_the_obstacle_field():
         for pts in (sc.starts, sc.goals):
             gaps = np.linalg.norm(pts[:, None] - sc.obstacles_x[None], axis=-1) - sc.obstacles_r - sc.radii[:, None]
             assert gaps.min() > 0.1
+
+
+@pytest.mark.parametrize("seed", [0, 3, 8])
+def test_queues_keep_their_order_round_the_bend(seed):
+    """The front of each bent-corridor queue goes farthest (no agent must overtake a parked one in a corridor two
+    agents wide): along the east leg the starts' x order is the goals' y order, down the north leg the starts' y
+    order is the goals' −x order."""
+    sc = builtin("bent-corridor", 7, seed)
+    east, north = slice(0, 4), slice(4, 7)
+    assert list(np.argsort(-sc.starts[east, 0])) == list(np.argsort(-sc.goals[east, 1]))
+    assert list(np.argsort(sc.starts[north, 1])) == list(np.argsort(sc.goals[north, 0]))

@@ -97,7 +97,7 @@ def bent_corridor(n: int, seed: int | None = None) -> Scenario:
     goals_a = _column(a, 20.0, rng, direction=-1.0, width=3.0)[:, ::-1]
     goals_b = _column(b, -20.0, rng, direction=1.0, width=3.0)
     starts = np.concatenate([east, north])
-    goals = np.concatenate([goals_a[::-1], goals_b[::-1]])  # the front of each queue goes farthest
+    goals = np.concatenate([goals_a, goals_b])  # the front of each queue goes farthest: no one overtakes
     return Scenario(name="bent-corridor", starts=starts, goals=goals, radii=np.ones(n), obstacles_x=ox,
                     obstacles_r=orad, steps=3000, params=dict(PARAMS),
                     description=f"{n} agents, two-way traffic round a bend")
