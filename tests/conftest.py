@@ -63,9 +63,9 @@ def random_params(rng: np.random.Generator, formulation: str, **fixed):
     else:
         ch.update(c=rng.uniform(-2, -0.2), theta_max=rng.uniform(1.0, 1.7), omega_max=rng.uniform(1.2, 3),
                   k_theta=rng.uniform(3.5, 6), kappa_theta=rng.uniform(6.5, 15), goal_gate=rng.uniform(1, 3),
-                  activation_range=rng.uniform(2, 4), speed_factor=rng.uniform(0.8, 1.5),
-                  escape_angle=rng.uniform(2.0, 3.0), stall_speed=rng.uniform(0.05, 0.2),
-                  risk_tau=rng.uniform(0.2, 0.9), alpha_robot=rng.uniform(0.3, 0.9))
+                  wait_gate=rng.uniform(1.1, 2.9), activation_range=rng.uniform(2, 4),
+                  speed_factor=rng.uniform(0.8, 1.5), escape_angle=rng.uniform(2.0, 3.0),
+                  stall_speed=rng.uniform(0.05, 0.2), risk_tau=rng.uniform(0.2, 0.9), alpha_robot=rng.uniform(0.3, 0.9))
         base = preset("roundabout")
     ch.update(fixed)
     return Params.from_mapping(ch, base=base)

@@ -196,11 +196,11 @@ def roundabout_risk(p, obs):
 
 
 def waiting(p: Params, x, goal, radius, u):
-    """exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_g r_i)²)), e_i the unit goal direction."""
+    """exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_w r_i)²)), e_i the unit goal direction."""
     e = goal - x
     dist = np.linalg.norm(e, axis=1)
     toward = np.where(dist > 0, np.einsum("nd,nd->n", u, e) / np.where(dist > 0, dist, 1.0), 0.0)
-    gate = 1.0 - np.exp(-dist ** 2 / (p.goal_gate * radius) ** 2)
+    gate = 1.0 - np.exp(-dist ** 2 / (p.wait_gate * radius) ** 2)
     return np.exp(-((np.maximum(toward, 0.0) / (p.stall_speed * p.gamma * radius)) ** 2)) * gate
 
 

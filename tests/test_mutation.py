@@ -56,9 +56,13 @@ def _signature(p: Params, world, use_oracle: bool) -> np.ndarray:
     parts = []
     for method in METHODS:
         ctl = Controller(method, p)
-        obs = _limited(observe(x, g, r, Q, u, *obst))
+        # what each agent broadcasts as waiting (give way, yield): read by the neighbours' rows
+        wait = ctl.waiting(x, g, r, u)
+        if wait is not None and use_oracle:
+            wait = oracle.waiting(p, x, g, r, u)
+        obs = _limited(observe(x, g, r, Q, u, *obst, waiting=wait))
         risk = oracle.risk(p, obs) if use_oracle else ctl.risk(obs)
-        obs = _limited(observe(x, g, r, Q, u, *obst, risk=risk))
+        obs = _limited(observe(x, g, r, Q, u, *obst, risk=risk, waiting=wait))
         if use_oracle:
             cu, om, zeta, R, fb = oracle.commands(p, method, obs)
             qp = oracle.build(p, method, obs)
@@ -69,6 +73,8 @@ def _signature(p: Params, world, use_oracle: bool) -> np.ndarray:
             qp = dataclasses.replace(qp, A=qp.A[:, :-_L], b=qp.b[:, :-_L], present=qp.present[:, :-_L])
         rows = np.where(qp.present[..., None], qp.A, 0.0), np.where(qp.present, qp.b, 0.0)
         parts += [cu, om, zeta, np.where(np.isfinite(R), R, 0.0), fb, qp.present, *rows, qp.H_diag, qp.f, risk]
+        if wait is not None:
+            parts.append(wait)
     return np.concatenate([np.asarray(v, dtype=float).ravel() for v in parts])
 
 

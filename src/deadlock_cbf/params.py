@@ -63,6 +63,7 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "kappa_theta": ("κ_θ", "1/s", "rate of the CBF keeping θ in [0, θ_max] (κ_θ dt ≤ 1)"),
     "risk_tau": ("τ", "s", "time constant of the broadcast-velocity low-pass in the risk"),
     "goal_gate": ("κ_g", "-", "ζ is gated by 1 − exp(−‖x − g‖²/(κ_g r)²)"),
+    "wait_gate": ("κ_w", "-", "the waiting signal (give way, yield) is gated by 1 − exp(−‖x − g‖²/(κ_w r)²)"),
     "activation_range": ("λ", "-", "adaptive: ζ weighted by max_j exp(−max(h_ij/(r_i+r_j)², 0)/λ)"),
     "speed_factor": ("κ_u", "-", "speed bound ‖u‖∞ ≤ κ_u γ max(‖x − g‖, r) as QP rows"),
     "escape_angle": ("θ_esc", "rad", "a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
@@ -76,8 +77,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
 }
 
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
-             "kappa_theta", "risk_tau", "goal_gate", "escape_angle", "stall_speed", "activation_range", "speed_factor",
-             "alpha_robot")
+             "kappa_theta", "risk_tau", "goal_gate", "wait_gate", "escape_angle", "stall_speed", "activation_range",
+             "speed_factor", "alpha_robot")
 _NONNEGATIVE = ("epsilon", "phi", "margin")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
 _RESPONSIBILITIES = ("equal", "risk")
@@ -119,7 +120,8 @@ class Params:
     k_theta: float = 4.0
     kappa_theta: float = 10.0
     risk_tau: float = 0.5
-    goal_gate: float = 2.0
+    goal_gate: float = 1.4  # was 2 (and read by the waiting signal too): docs/formulation.md "Defaults and tuning rule"
+    wait_gate: float = 2.0
     activation_range: float = 3.0
     speed_factor: float = 1.0
     escape_angle: float = 0.9 * math.pi

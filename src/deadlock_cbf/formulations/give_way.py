@@ -1,8 +1,8 @@
 """Giving way in the default formulation: the ``waiting`` signal every agent broadcasts, and the order of the yield
 rule (docs/formulation.md, rows *give way* and *yield*; the roundabout kernel composes them).
 
-    gate_i = 1 − exp(−‖x_i − g_i‖²/(κ_g r_i)²)                    (0 at the goal, → 1 away from it)
-    waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · gate_i        (no progress towards the goal, away from it)
+    gate_i(κ) = 1 − exp(−‖x_i − g_i‖²/(κ r_i)²)                   (0 at the goal, → 1 away from it; κ_g for ζ)
+    waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · gate_i(κ_w)   (no progress towards the goal, away from it)
     π(x) = cᵀx                                                     (the common order of the yield rule)
 
 Shapes: agent axis first (x (N, d)), lengths in the scenario's unit, velocities in length/s.
@@ -44,9 +44,9 @@ ROOM = 1.5
 
 
 @njit(cache=True, inline="always")
-def _gate(dist2, ri, goal_gate):
-    """gate_i = 1 − exp(−‖x_i − g_i‖² / (κ_g r_i)²): 0 at the goal, → 1 away from it."""
-    return 1.0 - np.exp(-dist2 / (goal_gate * ri) ** 2)
+def _gate(dist2, ri, kappa):
+    """gate_i(κ) = 1 − exp(−‖x_i − g_i‖² / (κ r_i)²): 0 at the goal, → 1 away from it (κ_g or κ_w)."""
+    return 1.0 - np.exp(-dist2 / (kappa * ri) ** 2)
 
 
 @njit(cache=True, inline="always")
@@ -57,20 +57,20 @@ def _stall(speed, ri, gate, gamma, stall_speed):
 
 
 @njit(cache=True, inline="always")
-def _waits(x, goal, u, ri, gamma, goal_gate, stall_speed):
+def _waits(x, goal, u, ri, gamma, wait_gate, stall_speed):
     """waiting_i of one agent at x (d,) with its goal (d,) and broadcast velocity ū (d,)."""
     dist2, toward = 0.0, 0.0
     for a in range(x.shape[0]):
         dist2 += (x[a] - goal[a]) ** 2
         toward += u[a] * (goal[a] - x[a])
     progress = max(toward, 0.0) / np.sqrt(dist2) if dist2 > 0.0 else 0.0  # max(ūᵀe, 0)
-    return _stall(progress, ri, _gate(dist2, ri, goal_gate), gamma, stall_speed)
+    return _stall(progress, ri, _gate(dist2, ri, wait_gate), gamma, stall_speed)
 
 
 @njit(cache=True)
-def _waiting_all(x, goal, radius, u, gamma, goal_gate, stall_speed, out):
+def _waiting_all(x, goal, radius, u, gamma, wait_gate, stall_speed, out):
     for i in range(x.shape[0]):
-        out[i] = _waits(x[i], goal[i], u[i], radius[i], gamma, goal_gate, stall_speed)
+        out[i] = _waits(x[i], goal[i], u[i], radius[i], gamma, wait_gate, stall_speed)
 
 
 def waiting(p: Params, x: Array, goal: Array, radius: Array, u: Array) -> Array:
@@ -80,5 +80,5 @@ def waiting(p: Params, x: Array, goal: Array, radius: Array, u: Array) -> Array:
     out = np.empty(x.shape[0])
     c_ = np.ascontiguousarray
     _waiting_all(c_(x, dtype=float), c_(goal, dtype=float), c_(radius, dtype=float), c_(u, dtype=float), p.gamma,
-                 p.goal_gate, p.stall_speed, out)
+                 p.wait_gate, p.stall_speed, out)
     return out

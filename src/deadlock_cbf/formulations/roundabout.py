@@ -19,7 +19,8 @@ the evidence):
 * wedge escape: θ_cap = θ_max + s_i(θ_esc − θ_max), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
   away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam;
 * give way: agent i broadcasts how much it waits — makes no progress towards its goal while away from it,
-      waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · gate_i,  e_i = (g_i − x_i)/‖g_i − x_i‖
+      waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_w r_i)²)),
+  e_i = (g_i − x_i)/‖g_i − x_i‖
   (an agent sliding to and fro along a wall or circling a jam waits as much as one standing still) — and an agent
   at its goal reopens its gate for a waiting neighbour, gate_i ← max(gate_i, max_{j agent} w_ij waiting_j): it turns
   its goal and makes room instead of holding its place while a neighbour is wedged against it (dense crowds);
@@ -109,6 +110,7 @@ class RoundaboutGains(NamedTuple):
     k_theta: float
     kappa_theta: float
     goal_gate: float
+    wait_gate: float
     escape_angle: float
     stall_speed: float
     activation_range: float
@@ -272,7 +274,7 @@ def rows(g, obs, i, qp):
     for c in range(d):
         yn += yv[c] * yv[c]
     if g.method > 0 and yn > 0.0:  # yield: stalled itself, back away from the stalled agents ahead (not clf-cbf)
-        y = (_waits(xi, obs.goal[i], obs.u_last[i], ri, g.gamma, g.goal_gate, g.stall_speed) * w_yield) ** YIELD
+        y = (_waits(xi, obs.goal[i], obs.u_last[i], ri, g.gamma, g.wait_gate, g.stall_speed) * w_yield) ** YIELD
         for c in range(d):
             gi[c] += y * (xi[c] + ROOM * ri * yv[c] / np.sqrt(yn) - gi[c])
     dist2 = goal_clf(xi, gi)
@@ -349,9 +351,9 @@ def _gains(p: Params, method: str, d: int) -> RoundaboutGains:
         method=METHOD_CODE[method], omega_c=p.omega_c, scalar_rate=True,
         u_max=-1.0 if p.u_max is None else p.u_max, by_risk=p.responsibility == "risk", margin=p.margin, gamma=p.gamma,
         alpha=p.alpha, p=p.p, q=p.q, c=p.c, steepness=p.steepness, theta_max=p.theta_max, omega_max=p.omega_max,
-        k_theta=p.k_theta, kappa_theta=p.kappa_theta, goal_gate=p.goal_gate, escape_angle=p.escape_angle,
-        stall_speed=p.stall_speed, activation_range=p.activation_range, speed_factor=p.speed_factor,
-        track=p.clf_mode == "track", alpha_robot=p.alpha_robot)
+        k_theta=p.k_theta, kappa_theta=p.kappa_theta, goal_gate=p.goal_gate, wait_gate=p.wait_gate,
+        escape_angle=p.escape_angle, stall_speed=p.stall_speed, activation_range=p.activation_range,
+        speed_factor=p.speed_factor, track=p.clf_mode == "track", alpha_robot=p.alpha_robot)
 
 
 @njit(cache=True)
@@ -380,8 +382,8 @@ def _broadcast(p: Params, previous: Array, u: Array, dt: float) -> Array:
 
 FORMULATION = Formulation(
     name="roundabout",
-    parameters=("theta_max", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "activation_range",
-                "speed_factor", "escape_angle", "stall_speed", "clf_mode", "alpha_robot"),
+    parameters=("theta_max", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "wait_gate",
+                "activation_range", "speed_factor", "escape_angle", "stall_speed", "clf_mode", "alpha_robot"),
     gains=_gains, n_extra=N_EXTRA, next_rotation=_next_rotation, broadcast_velocity=_broadcast,
     initial_angle=lambda p: 0.0, scalar_rate=True, soft_fallback=True, waiting=waiting,
 )
