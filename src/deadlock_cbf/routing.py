@@ -192,16 +192,15 @@ def _gradient(value: Array, cell: float) -> list[Array]:
     return out
 
 
-def _closed_gaps(ox: Array, orad: Array, radius: float) -> NDArray[np.int_]:
-    """Pairs (P, 2) of obstacles whose surfaces are closer than 2r (an agent of ``radius`` cannot pass between them)
-    but do not overlap."""
+def _closed_gaps(ox: Array, orad: Array, radius: float) -> tuple[NDArray[np.int_], Array]:
+    """Pairs (P, 2) of obstacles whose surfaces are closer than 2r (an agent of ``radius`` cannot pass between
+    them), and those gaps (P,) between their surfaces (≤ 0: they touch or overlap)."""
     if len(orad) < 2:
-        return np.zeros((0, 2), dtype=int)
-    pairs = cKDTree(ox).query_pairs(2.0 * orad.max() + 2.0 * radius, output_type="ndarray")
-    if len(pairs) == 0:
-        return pairs.reshape(0, 2)
+        return np.zeros((0, 2), dtype=int), np.zeros(0)
+    pairs = cKDTree(ox).query_pairs(2.0 * orad.max() + 2.0 * radius, output_type="ndarray").reshape(-1, 2)
     gap = np.linalg.norm(ox[pairs[:, 0]] - ox[pairs[:, 1]], axis=1) - orad[pairs[:, 0]] - orad[pairs[:, 1]]
-    return pairs[gap < 2.0 * radius]
+    close = gap < 2.0 * radius
+    return pairs[close], gap[close]
 
 
 def walls(ox: Array, orad: Array, radius: float) -> NDArray[np.bool_]:
@@ -210,7 +209,7 @@ def walls(ox: Array, orad: Array, radius: float) -> NDArray[np.bool_]:
     (posts, single discs of the agent's size) are left to the local controller, which turns round them."""
     if len(orad) == 0:
         return np.zeros(0, dtype=bool)
-    pairs = _closed_gaps(ox, orad, radius)
+    pairs, _ = _closed_gaps(ox, orad, radius)
     m = len(orad)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])) if len(pairs) else ([], ([], [])),
                        shape=(m, m))
@@ -232,10 +231,9 @@ def closed_map(ox: Array, orad: Array, radius: float) -> tuple[Array, Array]:
     apart), nor one whose centre a wider filler covers: both are left out."""
     on_map = walls(ox, orad, radius)
     wx, wr = ox[on_map], orad[on_map]
-    pairs = _closed_gaps(wx, wr, radius)
+    pairs, gap = _closed_gaps(wx, wr, radius)
     a, b = wx[pairs[:, 0]], wx[pairs[:, 1]]
     dist = np.linalg.norm(b - a, axis=1)
-    gap = dist - wr[pairs[:, 0]] - wr[pairs[:, 1]]
     open_ = gap > 0.0
     a, b, dist, gap, ra = a[open_], b[open_], dist[open_], gap[open_], wr[pairs[open_, 0]]
     centre = a + (b - a) * ((ra + 0.5 * gap) / dist)[:, None]

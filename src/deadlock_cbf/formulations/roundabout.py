@@ -168,12 +168,14 @@ def _neighbors(g, obs, i, alpha, hs, grads, rates, centroid, away, push, yv):
             ww = w * obs.other_waiting[i, j]
             w_waiting = max(w_waiting, ww)
             dist = np.sqrt(max(hs[j] + rsum * rsum, 1e-300))  # ‖x_i − x_j‖
-            for a in range(xi.shape[0]):
-                push[a] += ww * (xi[a] - obs.other_x[i, j, a]) / dist
-            if _priority(obs.other_x[i, j]) > pri:
+            ahead = _priority(obs.other_x[i, j]) > pri
+            if ahead:
                 w_yield = max(w_yield, ww)
-                for a in range(xi.shape[0]):
-                    yv[a] += ww * (xi[a] - obs.other_x[i, j, a]) / dist
+            for a in range(xi.shape[0]):
+                term = ww * (xi[a] - obs.other_x[i, j, a]) / dist
+                push[a] += term
+                if ahead:
+                    yv[a] += term
         wsum += w
         for a in range(xi.shape[0]):
             centroid[a] += w * obs.other_x[i, j, a]
