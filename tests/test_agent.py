@@ -29,6 +29,24 @@ def test_agents_reproduce_simulate(name, n, formulation):
     np.testing.assert_allclose(np.stack([a.Q for a in agents]), traj.Q[-1], atol=1e-12)
 
 
+def test_agent_turns_about_the_axis_its_qp_used():
+    """In 3D the roundabout turns about n_i, the component of e_z normal to the direction to the goal the agent
+    steers to — which, for an agent making room for a waiting neighbour, is its moved goal ĝ_i, not its goal. The
+    one-robot path advances its rotation about the axis its QP used, as the batch path does: here ĝ_0 lies below
+    agent 0 (axis e_x) while its goal lies beside it (axis e_z)."""
+    from deadlock_cbf import Scenario
+
+    rng = np.random.default_rng(11)
+    p = random_params(rng, "roundabout")
+    sc = Scenario(name="room", starts=np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2.05]]),
+                  goals=np.array([[0.3, 0.0, 0.0], [0.0, 0.0, 12.0]]), radii=np.ones(2), steps=3)
+    ctl = Controller("adaptive", p)
+    traj = simulate(sc, ctl, steps=3)
+    assert np.abs(traj.Q[-1, 0] - np.eye(3)).max() > 1e-3  # agent 0 turns
+    agents, _ = drive_agents(sc, ctl, 3, 1e-12, traj)
+    np.testing.assert_allclose(agents[0].Q, traj.Q[-1, 0], atol=1e-12)
+
+
 def test_agent_errors():
     with pytest.raises(InvalidInputError, match="controller must be"):
         Agent("adaptive", goal=[1.0, 0.0], radius=1.0)  # type: ignore[arg-type]

@@ -26,7 +26,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from .commands import Command
 from .controller import Controller
-from .equations.so import turn_axis
 from .errors import InvalidInputError, ScenarioError
 from .limits import Limits, limit_rows
 from .observation import Observation, as_array
@@ -172,7 +171,8 @@ class Agent:
         cmd = self.controller.command(obs)
         ctl = self.controller
         self.Q = ctl.formulation.next_rotation(ctl.params, ctl.method, self.Q[None], cmd.omega[None],
-                                               _axis(obs, self.goal.shape[0]), float(dt))[0]
+                                               np.zeros((1, 3)) if cmd.axis is None else cmd.axis[None],
+                                               float(dt))[0]
         self.u_broadcast = self.controller.broadcast_velocity(self.u_broadcast[None], cmd.u[None], float(dt))[0]
         self.last = cmd
         self.u_applied = cmd.u.copy()
@@ -217,11 +217,3 @@ def _with_pressed(d: int, pressed: Sequence[Broadcast], obstacle_x: ArrayLike | 
     ou = np.zeros_like(ox) if obstacle_u is None else np.asarray(obstacle_u, dtype=float).reshape(-1, d)
     return (np.vstack([ox, [b.x for b in pressed]]), np.concatenate([orad, [b.radius for b in pressed]]),
             np.vstack([ou, [b.u for b in pressed]]))
-
-
-def _axis(obs: Observation, d: int) -> Array:
-    """(1, 3): in 3D the turning axis the kernel used this cycle (a scalar-rate formulation's ω is rate · axis)."""
-    axis = np.zeros(3)
-    if d == 3:
-        turn_axis(obs.x, obs.goal, axis)
-    return axis[None]

@@ -36,6 +36,7 @@ class Command:
     row_active: NDArray[np.bool_]
     row_present: NDArray[np.bool_]
     layout: RowLayout
+    axis: Array | None = None  #: (3,) the axis of the scalar rotation rate the QP used (roundabout, 3D)
 
     @property
     def active(self) -> dict[str, NDArray[np.bool_] | bool]:
@@ -64,11 +65,12 @@ class CommandBatch:
     row_active: NDArray[np.bool_]  #: (N, m) rows that held with equality
     row_present: NDArray[np.bool_]  #: (N, m) rows present in each QP
     layout: RowLayout
-    axis: Array | None = None  #: (N, k) rotation axis of each agent's scalar rate (roundabout, 3D)
+    axis: Array | None = None  #: (N, 3) rotation axis of each agent's scalar rate (roundabout, 3D)
 
     def __getitem__(self, i: int) -> Command:
         return Command(
             u=self.u[i], omega=self.omega[i], delta=float(self.delta[i]), zeta=float(self.zeta[i]),
             risk=float(self.risk[i]), fallback=bool(self.fallback[i]), row_active=self.row_active[i],
             row_present=self.row_present[i], layout=self.layout,
+            axis=None if self.axis is None else self.axis[i],
         )

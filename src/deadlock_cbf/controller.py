@@ -134,11 +134,11 @@ class Controller:
             la, lb = obs.limit_A, obs.limit_b
             shape = (nx.shape[0] + ox.shape[0], d, lb.shape[0])  # type: ignore[union-attr]
             lay = self._layouts.get(shape) or self._layouts.setdefault(shape, self.layout(*shape))
-            out, rows = np.empty(lay.n_vars - 1), np.empty((2, lay.n_rows), dtype=np.bool_)
+            out, rows, axis = np.empty(lay.n_vars - 1), np.empty((2, lay.n_rows), dtype=np.bool_), np.empty(3)
             nrisk = obs.neighbor_risk if obs.neighbor_risk is not None else _NO_RISK
             nwait = obs.neighbor_waiting if obs.neighbor_waiting is not None else _NO_RISK
             args = (g, obs.x, obs.goal, obs.radius, obs.Q, obs.u_last, nx, obs.neighbor_radius, obs.neighbor_u,
-                    nrisk, nwait, ox, obs.obstacle_radius, obs.obstacle_u, la, lb, ACTIVE_TOL, out, rows)
+                    nrisk, nwait, ox, obs.obstacle_radius, obs.obstacle_u, la, lb, ACTIVE_TOL, out, rows, axis)
             entry = self._entry.get(d)
             if entry is None:
                 entry = self._entry[d] = kernel.entry_point(kernel.single, args)
@@ -146,7 +146,9 @@ class Controller:
             soft = status == INFEASIBLE and self.formulation.soft_fallback
             braked = fallback and lb.shape[0] > 0  # type: ignore[union-attr]
             if status != FAILED and not soft and not braked:  # those go through the batch path below
-                return Command(out[:d], out[d:], delta, zeta, risk, fallback, rows[0], rows[1], lay)  # field order
+                scalar = self.formulation.scalar_rate and d == 3
+                return Command(out[:d], out[d:], delta, zeta, risk, fallback, rows[0], rows[1], lay,  # field order
+                               axis if scalar else None)
         return self.command_batch(ObservationBatch.single(obs), validate=False)[0]  # validated on construction
 
     def command_batch(self, obs: ObservationBatch, validate: bool = True) -> CommandBatch:

@@ -174,10 +174,11 @@ def risks(g: Any, obs: ObsArrays) -> np.ndarray:
 
 
 @njit(cache=True)
-def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, nwait, ox, orad, oou, la, lb, tol, out, rows):
+def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, nwait, ox, orad, oou, la, lb, tol, out, rows, axis):
     """One agent's command from its own observation arrays: rows, solve, active rows and the Remark 3 fallback.
 
-    u (d,) and ω (k,) go into ``out`` (d + k,), the active and the present rows into ``rows`` (2, m);
+    u (d,) and ω (k,) go into ``out`` (d + k,), the active and the present rows into ``rows`` (2, m), the axis of a
+    scalar 3D rate (zeros where unused) into ``axis`` (3,);
     returns (δ, ζ, R, fallback, status).  ``nrisk`` (``nwait``) is empty when no risk (waiting) was broadcast;
     ``oou`` (M, d) are the obstacles' velocities (zero when static); ``la`` (L, d), ``lb`` (L,) the robot's limit
     rows.
@@ -228,6 +229,7 @@ def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, nwait, ox, orad, oo
     if fallback:
         active[:] = False
     present[:] = qp.present[0]
+    axis[:] = qp.axis[0]
     return delta, qp.zeta[0], qp.risk[0], fallback, status
 
 
