@@ -74,24 +74,19 @@ def random_params(rng: np.random.Generator, formulation: str, **fixed):
 def drive_agents(sc, ctl, steps: int, atol: float, reference, check=None):
     """Drive every agent of ``sc`` through its own Agent (with the scenario's static map) for ``steps`` cycles,
     each hearing the others' broadcasts of the previous cycle, and compare the commands with ``reference`` (a
-    simulate() trajectory) to ``atol``; ``check(agents, x)`` runs before each cycle.  Returns the agents and x.
-
-    Each cycle the agents stand where the reference's agents stand (x = reference.x[k]; their rotation states and
-    broadcast velocities are their own): a crowd's closed loop is chaotic, and a round-off difference between the
-    two paths (sums over neighbours in another order) grows by orders of magnitude within a few steps where an
-    active set switches, so agents moved by their own commands test the chaos, not the code."""
+    simulate() trajectory) to ``atol``; ``check(agents, x)`` runs before each cycle.  Returns the agents and x."""
     from deadlock_cbf.agent import Agent
 
     workspace = np.concatenate([sc.starts, sc.goals])
     agents = [Agent(ctl, goal=g, radius=r, static_map=(sc.obstacles_x, sc.obstacles_r), workspace=workspace)
               for g, r in zip(sc.goals, sc.control_radii)]
+    x = sc.starts.astype(float).copy()
     for k in range(steps):
-        x = reference.x[k]
         if check is not None:
             check(agents, x)
         sent = [a.broadcast(xi) for a, xi in zip(agents, x)]
         u = np.array([a.step(x[i], [s for j, s in enumerate(sent) if j != i], sc.dt, obstacle_x=sc.obstacles_x,
                              obstacle_radius=sc.obstacles_r).u for i, a in enumerate(agents)])
+        x = x + sc.dt * u
         np.testing.assert_allclose(u, reference.u[k], atol=atol, err_msg=f"step {k}")
-        x = reference.x[k] + sc.dt * u
     return agents, x
