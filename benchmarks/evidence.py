@@ -2,6 +2,7 @@
 benchmarks/evidence.yaml by the sweep engine (deadlock_cbf.sweep).
 
     python benchmarks/evidence.py --out docs/evidence [--jobs 2] [--quick] [--work out/evidence-sweep]
+    python benchmarks/evidence.py --sweep benchmarks/unseen.yaml --out docs/evidence/unseen --work out/unseen-sweep
 
 For every case it runs the symmetric start and seeded trials (``Scenario.perturbed``) up to a step budget, stops a
 run early once every agent is home or nothing moves (``stop_when_settled``), and reports success rate, collisions,
@@ -38,17 +39,17 @@ FORMULATIONS = {"roundabout": "roundabout", "roundabout clf_mode=track": "rounda
                 "peer": "peer", "roundabout route=none": "roundabout no route"}
 
 
-def load(quick: bool, only: str | None):  # noqa: ANN201
-    """The evidence sweep; ``quick``: the symmetric instance and the first seed only; ``only``: cases whose label
-    contains this text."""
-    data = yaml.safe_load(SWEEP.read_text())
+def load(quick: bool, only: str | None, path: Path = SWEEP):  # noqa: ANN201
+    """The evidence sweep (or another sweep file ``path`` of the same shape); ``quick``: the symmetric instance and
+    the first seed only; ``only``: cases whose label contains this text."""
+    data = yaml.safe_load(path.read_text())
     if quick:
         for block in data["runs"]:
             block["seeds"] = block["seeds"][:1]
     if not available():  # ORCA needs pyrvo (extra peers)
         for block in data["runs"]:
             block["methods"] = [m for m in block["methods"] if m != "orca"]
-    sweep = parse_sweep(data, text=yaml.safe_dump(data), base=SWEEP.parent, where=str(SWEEP))
+    sweep = parse_sweep(data, text=yaml.safe_dump(data), base=path.parent, where=str(path))
     if only:
         sweep = dataclasses.replace(sweep, tasks=tuple(t for t in sweep.tasks if only in t.label))
     return sweep
@@ -173,8 +174,10 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", default=None, help="run only the cases whose label contains this text")
+    ap.add_argument("--sweep", type=Path, default=SWEEP,
+                    help="another sweep file of the same shape, e.g. benchmarks/unseen.yaml (give it its own --work)")
     args = ap.parse_args()
-    sweep = load(args.quick, args.only)
+    sweep = load(args.quick, args.only, args.sweep)
     t0 = time.perf_counter()
     with make_executor("process", args.jobs) as pool:
         rows = [row_of(r) for r in run_sweep(sweep, Path(args.work), pool, args.jobs)]
