@@ -177,6 +177,8 @@ def main() -> None:
     ap.add_argument("--sweep", type=Path, default=SWEEP,
                     help="another sweep file of the same shape, e.g. benchmarks/unseen.yaml (give it its own --work)")
     args = ap.parse_args()
+    if not args.sweep.is_file():
+        ap.error(f"--sweep {args.sweep}: no such file; give a sweep file such as benchmarks/unseen.yaml")
     sweep = load(args.quick, args.only, args.sweep)
     t0 = time.perf_counter()
     with make_executor("process", args.jobs) as pool:

@@ -146,9 +146,8 @@ class Controller:
             soft = status == INFEASIBLE and self.formulation.soft_fallback
             braked = fallback and lb.shape[0] > 0  # type: ignore[union-attr]
             if status != FAILED and not soft and not braked:  # those go through the batch path below
-                scalar = self.formulation.scalar_rate and d == 3
                 return Command(out[:d], out[d:], delta, zeta, risk, fallback, rows[0], rows[1], lay,  # field order
-                               axis if scalar else None)
+                               axis if self._scalar(d) else None)
         return self.command_batch(ObservationBatch.single(obs), validate=False)[0]  # validated on construction
 
     def command_batch(self, obs: ObservationBatch, validate: bool = True) -> CommandBatch:
@@ -200,10 +199,14 @@ class Controller:
         return fn(self._params, x, as_array("goal", goal, (n, d)), as_array("radius", radius, (n,)),
                   as_array("u_broadcast", u_broadcast, (n, d)))
 
+    def _scalar(self, d: int) -> bool:
+        """Whether ω is one rate about a per-agent axis (the formulation's scalar rate, in 3D only)."""
+        return self.formulation.scalar_rate and d == 3
+
     def commands(self, qp: QPBatch, sol: QPSolution) -> CommandBatch:
         """The commands of solved QPs ``qp`` (the fallback where a solution is missing, limits kept)."""
         lay = qp.layout
-        scalar = self.formulation.scalar_rate and lay.dim == 3
+        scalar = self._scalar(lay.dim)
         axis = qp.axis if qp.axis is not None else np.zeros((sol.z.shape[0], 3))
         u, omega, delta, fallback = commands_from(
             np.ascontiguousarray(sol.z), sol.status.astype(np.int64), np.asarray(qp.degenerate),
