@@ -1,0 +1,35 @@
+# yaml-language-server: $schema=../docs/schema/sweep.schema.json
+# A liveness campaign: the seeded classes of the evidence suite at the suite's own sizes, on twenty instances
+# (31-50) that neither the suite (1-5), the tuning (11-14) nor the unseen sweep (21-30) run, and that no parameter
+# was chosen on — success rates with four times the suite's sample, ORCA (the `orca` method, extra `peers`) beside.
+# Run by: python benchmarks/evidence.py --sweep benchmarks/campaign.yaml --out docs/evidence/campaign
+#             --work out/campaign-sweep --jobs 2        (780 runs, 8 min on 2 cores; resumable)
+name: campaign
+runs:
+  - scenarios:
+      - {builtin: gap, agents: 2, label: gap N=2 (head-on through a one-agent gap)}
+      - {builtin: gap, agents: 3, label: gap N=3}
+      - {builtin: gap, agents: 6, label: gap N=6}
+      - {builtin: corridor, agents: 8, label: corridor N=8 (two-way)}
+      - {builtin: bent-corridor, agents: 8, label: bent corridor N=8 (two-way)}
+      - {builtin: intersection, agents: 12, label: intersection N=12}
+      - {builtin: platoons, agents: 18, label: platoons N=18}
+      - {builtin: dense-crowd, agents: 20, label: dense crowd N=20 (20 %)}
+      - {builtin: dense-crowd, agents: 60, label: dense crowd N=60 (20 %)}
+      - {builtin: mixed-crowd, agents: 40, label: mixed radii N=40 (15 %)}
+      - {builtin: fence, agents: 8, label: fence N=8 (goals behind a wall)}
+      - {builtin: obstacle-field, agents: 20, label: obstacle field N=20 (posts and short walls)}
+    methods: [adaptive, deadlock-resolution, orca]
+    presets: [roundabout]
+    seeds: [31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 49, 50]
+    symmetric: false
+    steps: 3000
+    free_flight: true
+  - scenarios:
+      - {builtin: crowd-3d, agents: 30, label: 3D crowd N=30 (5 %)}
+    methods: [adaptive, deadlock-resolution, clf-cbf]
+    presets: [roundabout]
+    seeds: [31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 49, 50]
+    symmetric: false
+    steps: 3000
+    free_flight: true
