@@ -125,7 +125,7 @@ class Params:
     activation_range: float = 3.0
     speed_factor: float = 1.0
     escape_angle: float = 0.9 * math.pi
-    stall_speed: float = 0.1
+    stall_speed: float = 0.2  # was 0.1: docs/formulation.md "Defaults and tuning rule"
     alpha_robot: float = 1.0
     clf_mode: str = "slack"
     route: str = "geodesic"
