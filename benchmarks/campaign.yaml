@@ -6,7 +6,8 @@
 #             --work out/campaign-sweep --jobs 2        (780 runs, 8 min on 2 cores; resumable)
 name: campaign
 runs:
-  - scenarios:
+  - &classes
+    scenarios:
       - {builtin: gap, agents: 2, label: gap N=2 (head-on through a one-agent gap)}
       - {builtin: gap, agents: 3, label: gap N=3}
       - {builtin: gap, agents: 6, label: gap N=6}
@@ -25,11 +26,7 @@ runs:
     symmetric: false
     steps: 3000
     free_flight: true
-  - scenarios:
+  - <<: *classes
+    scenarios:
       - {builtin: crowd-3d, agents: 30, label: 3D crowd N=30 (5 %)}
-    methods: [adaptive, deadlock-resolution, clf-cbf]
-    presets: [roundabout]
-    seeds: [31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 49, 50]
-    symmetric: false
-    steps: 3000
-    free_flight: true
+    methods: [adaptive, deadlock-resolution, clf-cbf]  # no ORCA in 3D; clf-cbf: adaptive's efficiency against it
