@@ -163,6 +163,28 @@ def test_a_gap_narrower_than_the_agent_is_closed_on_its_map(scale):
             assert np.array_equal(routed, goal)
 
 
+@pytest.mark.parametrize("scale", [0.3, 1.0, 2.5])
+def test_an_agent_in_a_closed_gaps_mouth_is_routed_out(scale):
+    """An agent standing in the mouth of a gap its map closes (its centre within the filler's clearance, where the
+    route reaches no cell) steers out of the mouth and round, not at its goal through the gap it cannot pass: the
+    routed goal lies away from the filler, as far as the route is long, and plain CLF-CBF gets home from there."""
+    r = scale
+    ox, orad = _fence(r)
+    top = float(ox[:, 1].max() + orad.max())
+    gap, post_r = 1.5 * r, 0.9 * r  # the gap of the test above that the map closes
+    allx, allr = np.concatenate([ox, [[0.0, top + gap + post_r]]]), np.concatenate([orad, [post_r]])
+    filler = closed_map(allx, allr, r)[0][-1]
+    x, goal = np.array([-1.0 * r, top + 0.5 * gap]), np.array([6.0 * r, top + 0.5 * gap])
+    assert np.min(np.linalg.norm(allx - x, axis=1) - allr) > r  # clear of every disc: the agent can stand here
+    assert np.linalg.norm(x - filler) < 0.5 * gap + GRID_CLEARANCE * r  # but no cell of the route is free here
+    routed = Router(goal[None], np.array([r]), allx, allr, points=x[None]).goals(x[None])[0]
+    assert np.dot(routed - x, x - filler) > 0.0  # out of the mouth, not into the gap
+    assert np.linalg.norm(routed - x) > 1.4 * np.linalg.norm(goal - x)  # the length of the route round the post
+    sc = Scenario(name="closed-gap-mouth", starts=x[None], goals=goal[None], radii=np.array([r]), obstacles_x=allx,
+                  obstacles_r=allr, steps=1200)
+    assert compute_metrics(simulate(sc, Controller("clf-cbf"), stop_when_settled=True))["all_reached"]
+
+
 def test_route_parameter():
     assert preset("paper").route == "none" and preset("roundabout").route == "geodesic"
     with pytest.raises(InvalidParameterError, match="route must be one of"):

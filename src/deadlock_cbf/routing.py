@@ -22,7 +22,11 @@ given — routing is decentralized like the rest of the controller; movers and o
 The map holds the walls (:func:`walls`), and it closes every gap between two of them narrower than the agent
 (surfaces closer than 2r_i) with a filler disc (:func:`closed_map`): the grid's clearance ρ_g < 1 keeps a one-agent
 gap open, and without the fillers it also kept open gaps the agent cannot pass (a post beside a wall's end), into
-which the route then led.
+which the route then led.  An agent can still stand in the mouth of such a gap with its centre inside the filler's
+clearance, where no cell about it is reached: there it steers by the way out — the field extended into the cells the
+route does not reach by their nearest reached cell (its value plus the distance to it, a Euclidean distance
+transform) — and not at its goal through the gap (measured: plain CLF-CBF from the mouth stayed there; with the way
+out it is home in 8.6 s, as the resolving methods, which had got out by turning, in 9.3 s).
 Shapes: agent axis first, x (N, d) with d = 2 or 3, lengths in the scenario's unit.
 """
 
@@ -34,6 +38,7 @@ import numpy as np
 import skfmm
 from numba import njit
 from numpy.typing import NDArray
+from scipy.ndimage import distance_transform_edt
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -112,20 +117,27 @@ class _Field:
         centres = np.meshgrid(*axes, indexing="ij")
         self.value = np.empty((len(goals), *self.shape))
         self.grad = np.empty((len(goals), *self.shape, d))
+        self.free = np.empty((len(goals), *self.shape), dtype=bool)
         for k, g in enumerate(goals):  # zero level set: a sphere of one cell about the goal
             phi = np.sqrt(sum((c - gk) ** 2 for c, gk in zip(centres, g))) - self.cell
             field = skfmm.distance(np.ma.MaskedArray(phi, blocked & (phi > 0)), dx=self.cell, order=2)
             value = np.ma.filled(field.astype(float), np.inf) + self.cell  # the distance from the sphere, + its radius
             value[phi <= 0] = np.maximum(phi[phi <= 0] + self.cell, 0.0)  # inside the sphere: the distance itself
-            self.value[k] = value
+            self.free[k] = free = np.isfinite(value)
             self.grad[k] = np.stack(_gradient(value, self.cell), axis=-1)
-        # as the compiled query reads them: values (K, C), gradients (K, C, d), C cells row-major
+            if free.any() and not free.all():  # the way out of the cells the route does not reach
+                gap, nearest = distance_transform_edt(~free, return_indices=True)
+                value = value[tuple(nearest)] + self.cell * gap
+                self.grad[k][~free] = np.stack(_gradient(value, self.cell), axis=-1)[~free]
+            self.value[k] = value
+        # as the compiled query reads them: values (K, C), gradients (K, C, d), reached (K, C), C cells row-major
         self.value, self.grad = self.value.reshape(len(goals), -1), self.grad.reshape(len(goals), -1, d)
+        self.free = self.free.reshape(len(goals), -1)
         self.cells = np.asarray(self.shape, dtype=np.int64)
 
 
 @njit(cache=True)
-def _routed(x, goal, radius, ox, orad, lo, cell, shape, value, grad, out):  # noqa: C901 - one pass per agent
+def _routed(x, goal, radius, ox, orad, lo, cell, shape, value, grad, free, out):  # noqa: C901 - one pass per agent
     """The routed goals (module docstring) of n agents into ``out`` (n, d): x, goal (n, d), radius (n,), the walls
     (M, d), (M,), and fields k = 0 … n−1 on the grid (first centre lo (d,), side cell, shape (d,) cells)."""
     n, d = x.shape
@@ -146,21 +158,24 @@ def _routed(x, goal, radius, ox, orad, lo, cell, shape, value, grad, out):  # no
             s = min(max((x[i, a] - lo[a]) / cell, 0.0), shape[a] - 1.000001)
             base[a] = int(np.floor(s))
             frac[a] = s - base[a]
-        dist, weight = 0.0, 0.0
-        g[:] = 0.0
-        for corner in range(2 ** d):
-            w, flat = 1.0, 0
-            for a in range(d):
-                bit = (corner >> (d - 1 - a)) & 1
-                w *= frac[a] if bit else 1.0 - frac[a]
-                flat += (base[a] + bit) * stride[a]
-            v = value[i, flat]
-            if not np.isfinite(v):
-                continue
-            dist += w * v
-            weight += w
-            for a in range(d):
-                g[a] += w * grad[i, flat, a]
+        for reached in (True, False):  # the corners the route reaches; where it reaches none, the way out
+            dist, weight = 0.0, 0.0
+            g[:] = 0.0
+            for corner in range(2 ** d):
+                w, flat = 1.0, 0
+                for a in range(d):
+                    bit = (corner >> (d - 1 - a)) & 1
+                    w *= frac[a] if bit else 1.0 - frac[a]
+                    flat += (base[a] + bit) * stride[a]
+                v = value[i, flat]
+                if (reached and not free[i, flat]) or not np.isfinite(v):
+                    continue
+                dist += w * v
+                weight += w
+                for a in range(d):
+                    g[a] += w * grad[i, flat, a]
+            if weight > 1e-12:
+                break
         norm = 0.0
         for a in range(d):
             norm += g[a] * g[a]
@@ -306,6 +321,6 @@ class Router:
             f = plan.field
             routed = np.empty((len(plan.agents), x.shape[1]))
             _routed(np.ascontiguousarray(x[plan.agents], dtype=float), plan.goals, plan.radii, plan.walls_x,
-                    plan.walls_r, f.lo, f.cell, f.cells, f.value, f.grad, routed)
+                    plan.walls_r, f.lo, f.cell, f.cells, f.value, f.grad, f.free, routed)
             out[plan.agents] = routed
         return out
