@@ -56,12 +56,13 @@ def load(quick: bool, only: str | None, path: Path = SWEEP):  # noqa: ANN201
 
 
 def row_of(r: dict) -> dict:
-    """A sweep row under the evidence table's names."""
-    return {"label": r["label"], "formulation": FORMULATIONS[r["variant"]], "method": r["method"], "seed": r["seed"],
-            "reached": r["reached"], "collisions": r["collisions"], "min_separation": r["min_separation"],
-            "time": r["time_s"], "path_ratio": r["path_ratio"], "fallbacks": r["fallbacks"],
-            "zeta_switches": r["zeta_switches"], "zeta_high_s": r["zeta_high_s"], "steps": r["steps"],
-            "budget": r["budget"], "zigzag": r["zigzag"], "free_flight": r["free_flight_s"],
+    """A sweep row under the evidence table's names (another sweep's variants keep their own; without free flight
+    the row has none)."""
+    return {"label": r["label"], "formulation": FORMULATIONS.get(r["variant"], r["variant"]), "method": r["method"],
+            "seed": r["seed"], "reached": r["reached"], "collisions": r["collisions"],
+            "min_separation": r["min_separation"], "time": r["time_s"], "path_ratio": r["path_ratio"],
+            "fallbacks": r["fallbacks"], "zeta_switches": r["zeta_switches"], "zeta_high_s": r["zeta_high_s"],
+            "steps": r["steps"], "budget": r["budget"], "zigzag": r["zigzag"], "free_flight": r.get("free_flight_s"),
             "us_per_agent_step": r["us_per_agent_step"], "wall_s": r["wall_s"]}
 
 
@@ -185,7 +186,7 @@ def main() -> None:
         rows = [row_of(r) for r in run_sweep(sweep, Path(args.work), pool, args.jobs)]
     wall = time.perf_counter() - t0
     order = {label: i for i, label in enumerate(dict.fromkeys(t.label for t in sweep.tasks))}
-    forms = list(FORMULATIONS.values())
+    forms = list(dict.fromkeys([*FORMULATIONS.values(), *(r["formulation"] for r in rows)]))  # another sweep's last
     rows.sort(key=lambda r: (order[r["label"]], forms.index(r["formulation"]), [*METHODS, "orca"].index(r["method"])))
     table, eff = aggregate(rows), efficiency(rows)
     out = Path(args.out)
