@@ -159,9 +159,9 @@ class Controller:
             _check_risks(obs)
         lay = self.layout(obs.mask.shape[1], obs.dim, obs.n_limits)
         if self._solver == "numba":
-            arrays, z, lam, status = kernel.rows_and_solve(g, obs.arrays(), lay.n_rows, lay.n_vars)
+            arrays, z, lam, status, active = kernel.rows_and_solve(g, obs.arrays(), lay.n_rows, lay.n_vars, ACTIVE_TOL)
             qp = _batch(arrays, lay)
-            return self.commands(qp, self._relax(qp, solution_from(qp, z, lam, status), obs))
+            return self.commands(qp, self._relax(qp, solution_from(qp, z, lam, status, active), obs))
         qp = _batch(kernel.rows_only(g, obs.arrays(), lay.n_rows, lay.n_vars), lay)
         return self.commands(qp, self._relax(qp, solve_batch(qp, self._solver), obs))
 

@@ -123,22 +123,31 @@ def _rows(g, obs, qp):
         _agent_qp(g, obs, i, qp)
 
 
+@njit(cache=True, inline="always")
+def _solve_agent(g, obs, i, qp, z, lam, status, active, tol, ws):
+    """Agent i's QP built and solved, and its active rows (:func:`active_one`; none unless solved, status 0)."""
+    _agent_qp(g, obs, i, qp)
+    status[i] = solve_one(qp.H[i], qp.f[i], qp.A[i], qp.b[i], qp.present[i], z[i], lam[i], ws)
+    if status[i] == 0:
+        active_one(qp.A[i], qp.b[i], qp.present[i], z[i], tol, active[i])
+    else:
+        active[i, :] = False
+
+
 @njit(cache=True, parallel=True)
-def _solve_parallel(g, obs, qp, z, lam, status, n_chunks):
+def _solve_parallel(g, obs, qp, z, lam, status, active, tol, n_chunks):
     n = obs.x.shape[0]
     for ch in prange(n_chunks):
         ws = workspace(qp.A.shape[1], qp.A.shape[2])
         for i in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
-            _agent_qp(g, obs, i, qp)
-            status[i] = solve_one(qp.H[i], qp.f[i], qp.A[i], qp.b[i], qp.present[i], z[i], lam[i], ws)
+            _solve_agent(g, obs, i, qp, z, lam, status, active, tol, ws)
 
 
 @njit(cache=True)
-def _solve_serial(g, obs, qp, z, lam, status):
+def _solve_serial(g, obs, qp, z, lam, status, active, tol):
     ws = workspace(qp.A.shape[1], qp.A.shape[2])
     for i in range(obs.x.shape[0]):
-        _agent_qp(g, obs, i, qp)
-        status[i] = solve_one(qp.H[i], qp.f[i], qp.A[i], qp.b[i], qp.present[i], z[i], lam[i], ws)
+        _solve_agent(g, obs, i, qp, z, lam, status, active, tol, ws)
 
 
 @njit(cache=True)
@@ -154,16 +163,19 @@ def rows_only(g: Any, obs: ObsArrays, m: int, nv: int) -> QPArrays:
     return qp
 
 
-def rows_and_solve(g: Any, obs: ObsArrays, m: int, nv: int) -> tuple[QPArrays, np.ndarray, np.ndarray, np.ndarray]:
-    """Every agent's QP built and solved in one compiled call: (qp, z (N, n), λ (N, m), status (N,))."""
+def rows_and_solve(g: Any, obs: ObsArrays, m: int, nv: int, tol: float
+                   ) -> tuple[QPArrays, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every agent's QP built and solved in one compiled call: (qp, z (N, n), λ (N, m), status (N,), the rows
+    active at the solution (N, m), within ``tol`` as :func:`~deadlock_cbf.batched.active_one` finds them)."""
     n = obs.x.shape[0]
     qp = QPArrays.empty(n, m, nv)
     z, lam, status = np.empty((n, nv)), np.empty((n, m)), np.empty(n, dtype=np.int64)
+    active = np.empty((n, m), dtype=np.bool_)
     if n >= PARALLEL_MIN:
-        _solve_parallel(g, obs, qp, z, lam, status, chunks(n))
+        _solve_parallel(g, obs, qp, z, lam, status, active, tol, chunks(n))
     else:
-        _solve_serial(g, obs, qp, z, lam, status)
-    return qp, z, lam, status
+        _solve_serial(g, obs, qp, z, lam, status, active, tol)
+    return qp, z, lam, status, active
 
 
 def risks(g: Any, obs: ObsArrays) -> np.ndarray:

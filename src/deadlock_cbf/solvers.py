@@ -132,8 +132,10 @@ def _solve_numba(qp: QPBatch) -> QPSolution:
     return solution_from(qp, z, lam, status)
 
 
-def solution_from(qp: QPBatch, z: Array, lam: Array, status: NDArray[np.int_]) -> QPSolution:
-    """A :class:`QPSolution` for batched results, with the active rows found from the residuals.
+def solution_from(qp: QPBatch, z: Array, lam: Array, status: NDArray[np.int_],
+                  active: NDArray[np.bool_] | None = None) -> QPSolution:
+    """A :class:`QPSolution` for batched results, with the active rows found from the residuals (``active``: already
+    found, as the compiled rows-and-solve call does).
 
     Agents whose batched solve reports a numerical failure (not an infeasibility) are re-solved with the
     per-agent ``daqp`` backend, so a rare round-off failure of the kernel never becomes a fallback.
@@ -145,9 +147,11 @@ def solution_from(qp: QPBatch, z: Array, lam: Array, status: NDArray[np.int_]) -
         again = solve_batch(sub, "daqp")
         z, lam, status = z.copy(), lam.copy(), status.copy()
         z[failed], lam[failed], status[failed] = again.z, again.lam, again.status
-    from .batched import active_rows
+        active = None  # found anew for the re-solved agents too
+    if active is None:
+        from .batched import active_rows
 
-    active = active_rows(qp.A, qp.b, qp.present, np.ascontiguousarray(z), status == OPTIMAL, ACTIVE_TOL)
+        active = active_rows(qp.A, qp.b, qp.present, np.ascontiguousarray(z), status == OPTIMAL, ACTIVE_TOL)
     return QPSolution(z=z, lam=lam, status=status.astype(int), active=active)
 
 
