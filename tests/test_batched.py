@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -66,3 +67,30 @@ def test_large_batch_uses_threads_and_agrees():
     ok = a.status == OPTIMAL
     np.testing.assert_array_equal(a.status, b.status)
     np.testing.assert_allclose(a.z[ok], b.z[ok], atol=1e-6 * (1 + np.abs(b.z[ok]).max()))
+
+
+@pytest.mark.parametrize("n", [12, 700])  # the serial and the threaded compiled call
+def test_active_rows_of_a_controllers_solve_are_the_tight_rows(n):
+    """The rows a controller reports active (found inside the compiled rows-and-solve call) are exactly the present
+    rows that hold with equality at the commanded z = [u, ω, δ], by the residual test of ``active_rows``."""
+    from deadlock_cbf import Controller
+    from deadlock_cbf.batched import active_rows
+    from deadlock_cbf.crowd_bench import crowd
+    from deadlock_cbf.params import preset
+    from deadlock_cbf.sensing import gather, sensed
+    from deadlock_cbf.simulator import World, advance, initial_state
+    from deadlock_cbf.solvers import ACTIVE_TOL
+
+    sc = crowd(n, seed=n)
+    ctl = Controller("adaptive", preset("roundabout").replace(sensing_radius=3.0, u_max=10.0))
+    world, state = World.of([sc]), initial_state(sc, ctl)
+    for _ in range(10):  # into the crowd's interactions
+        state, _ = advance(world, state, ctl)
+    nb, ob = sensed(state.x, world.radii, 3.0, world.obstacles_x, world.obstacles_r)
+    obs = gather(state.x, world.goals, world.radii, state.Q, state.u_last, nb, ob, world.obstacles_x,
+                 world.obstacles_r)
+    cmd, qp = ctl.command_batch(obs), ctl.build(obs)
+    z = np.concatenate([cmd.u, np.reshape(cmd.omega, (n, -1)), cmd.delta[:, None]], axis=1)
+    expected = active_rows(qp.A, qp.b, qp.present, np.ascontiguousarray(z), ~cmd.fallback, ACTIVE_TOL)
+    assert expected[:, qp.layout.cbf].any()  # barrier rows are active somewhere: the test bites
+    np.testing.assert_array_equal(cmd.row_active, expected)
