@@ -95,9 +95,10 @@ def test_sigterm_leaves_nothing(tmp_path):
            "--method", "adaptive", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.time() + 60
+        deadline = time.time() + 240  # bounded; a slow start (compiling) must not be taken for a hang
         while time.time() < deadline and not any(p.name.startswith(".run.tmp") for p in tmp_path.iterdir()):
             time.sleep(0.1)  # until the run has started writing into its temporary folder
+        assert any(p.name.startswith(".run.tmp") for p in tmp_path.iterdir()), "the run never started writing"
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
     finally:
