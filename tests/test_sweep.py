@@ -288,3 +288,22 @@ def test_results_of_other_code_are_rerun_not_mixed_in(tmp_path, monkeypatch):
         run_sweep(sweep, out, progress=False)  # the in-process worker still writes with the real sources' hash
     monkeypatch.undo()
     assert pending(out, sweep.tasks) == []
+
+
+def test_the_evidence_script_takes_a_sweep_of_another_shape(tmp_path):
+    """``benchmarks/evidence.py --sweep`` on a sweep with a ``params`` variant and no free flight writes its tables
+    (the variant under its own name) instead of failing after every task has run."""
+    spec = {"name": "other-shape", "runs": [{"scenarios": [{"builtin": "gap", "agents": 2, "label": "gap N=2"}],
+                                             "methods": ["adaptive"], "presets": ["roundabout"],
+                                             "params": {"alpha": 2.5}, "seeds": [1], "symmetric": False,
+                                             "steps": 200, "free_flight": False}]}
+    path = tmp_path / "other.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "evidence.py"
+    done = subprocess.run([sys.executable, str(script), "--sweep", str(path), "--out", str(tmp_path / "out"),
+                           "--work", str(tmp_path / "work"), "--jobs", "1"], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr
+    rows = json.loads((tmp_path / "out" / "evidence.json").read_text())["rows"]
+    assert [(r["formulation"], r["free_flight"]) for r in rows] == [("roundabout alpha=2.5", None)]
+    assert "roundabout alpha=2.5" in (tmp_path / "out" / "evidence.md").read_text()
