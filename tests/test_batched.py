@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from conftest import random_params
 from deadlock_cbf.batched import solve_qp_batch
 from deadlock_cbf.qp import QPBatch, RowLayout
 from deadlock_cbf.solvers import INFEASIBLE, OPTIMAL, solve_batch
@@ -76,13 +77,13 @@ def test_active_rows_of_a_controllers_solve_are_the_tight_rows(n):
     from deadlock_cbf import Controller
     from deadlock_cbf.batched import active_rows
     from deadlock_cbf.crowd_bench import crowd
-    from deadlock_cbf.params import preset
     from deadlock_cbf.sensing import gather, sensed
     from deadlock_cbf.simulator import World, advance, initial_state
     from deadlock_cbf.solvers import ACTIVE_TOL
 
     sc = crowd(n, seed=n)
-    ctl = Controller("adaptive", preset("roundabout").replace(sensing_radius=3.0, u_max=10.0))
+    ctl = Controller("adaptive", random_params(np.random.default_rng(n), "roundabout", sensing_radius=3.0,
+                                               u_max=10.0))
     world, state = World.of([sc]), initial_state(sc, ctl)
     for _ in range(10):  # into the crowd's interactions
         state, _ = advance(world, state, ctl)

@@ -125,7 +125,8 @@ def _rows(g, obs, qp):
 
 @njit(cache=True, inline="always")
 def _solve_agent(g, obs, i, qp, z, lam, status, active, tol, ws):
-    """Agent i's QP built and solved, and its active rows (:func:`active_one`; none unless solved, status 0)."""
+    """Agent i's QP built and solved, and its active rows (:func:`active_one`; none unless solved, status 0) — one
+    definition for the batched calls and for one robot's :func:`single`."""
     _agent_qp(g, obs, i, qp)
     status[i] = solve_one(qp.H[i], qp.f[i], qp.A[i], qp.b[i], qp.present[i], z[i], lam[i], ws)
     if status[i] == 0:
@@ -228,13 +229,9 @@ def single(g, x, goal, radius, Q, u_last, nx, nr, nu, nrisk, nwait, ox, orad, oo
                   flags[2 * k:2 * k + m].reshape((1, m)), f[m * (nv + 1):m * (nv + 1) + nv].reshape((1, nv)),
                   f[m * (nv + 1) + nv:m * (nv + 1) + 2 * nv].reshape((1, nv)), f[-5:-4], f[-4:-3],
                   flags[-1:], f[-3:].reshape((1, 3)))
-    _agent_qp(g, obs, 0, qp)
-    z, lam = np.empty(nv), np.empty(m)
-    status = solve_one(qp.H[0], qp.f[0], qp.A[0], qp.b[0], qp.present[0], z, lam, workspace(m, nv))
-    active, present = rows[0], rows[1]
-    active[:] = False
-    if status == 0:
-        active_one(qp.A[0], qp.b[0], qp.present[0], z, tol, active)
+    zs, lam, st = np.empty((1, nv)), np.empty((1, m)), np.empty(1, dtype=np.int64)
+    _solve_agent(g, obs, 0, qp, zs, lam, st, rows[0:1], tol, workspace(m, nv))
+    z, status, active, present = zs[0], st[0], rows[0], rows[1]
     u, omega = out[:d], out[d:]
     delta, fallback = finish_one(z, status, qp.degenerate[0], qp.axis[0, :omega.shape[0]],
                                  g.scalar_rate and d == 3, g.method != 0, g.omega_c, u, omega)
