@@ -185,6 +185,58 @@ def test_an_agent_in_a_closed_gaps_mouth_is_routed_out(scale):
     assert compute_metrics(simulate(sc, Controller("clf-cbf"), stop_when_settled=True))["all_reached"]
 
 
+def _saddle(r: float, gap: float, rb: float, angle: float, side: float, offset: float):
+    """Two posts (radii 1.4r and rb) whose surfaces are ``gap`` apart — a cluster the map keeps, its gap closed —
+    turned by ``angle``, and an agent of radius r standing in the gap ``offset`` off its narrowest point on ``side``
+    (±1), its goal 8r away on the other side: (posts x, posts r, agent x, goal)."""
+    c, s = math.cos(angle), math.sin(angle)
+    turn = np.array([[c, -s], [s, c]])
+    ra = 1.4 * r
+    ox = np.array([[0.0, 0.0], [0.0, ra + gap + rb]]) @ turn.T
+    x = np.array([side * offset, ra + 0.5 * gap]) @ turn.T
+    goal = np.array([-side * 8.0 * r, ra + 0.5 * gap]) @ turn.T
+    return ox, np.array([ra, rb]), x, goal
+
+
+@settings(max_examples=40, deadline=None)
+@given(scale=st.floats(0.2, 4.0), narrow=st.floats(0.0005, 0.1), rb=st.floats(0.5, 1.2), angle=st.floats(0, 6.3),
+       side=st.sampled_from([-1.0, 1.0]), extra=st.floats(0.01, 0.5))
+def test_an_agent_at_a_closed_gaps_narrowest_point_is_routed_out_the_way_it_came(scale, narrow, rb, angle, side,
+                                                                                  extra):
+    """An agent that has slid into a gap a little narrower than itself stands just off the gap's narrowest point,
+    on the side it came in by — there the route reaches no cell, and the nearest reached cell (the field's way out)
+    can lie on either side.  The routed goal leads out on the agent's own side, never on through the gap it cannot
+    pass (measured in an obstacle field: an agent 0.05 % too wide for such a gap, steered on through it, stood
+    there 100 s)."""
+    r = scale
+    gap = (2.0 - narrow) * r
+    ox, orad, x0, _ = _saddle(r, gap, rb * r, angle, side, 0.0)
+    ra = orad[0]
+    # the least offset at which the agent clears both posts, and a little more
+    need = max(math.sqrt(max((ra + r) ** 2 - (ra + 0.5 * gap) ** 2, 0.0)),
+               math.sqrt(max((rb * r + r) ** 2 - (rb * r + 0.5 * gap) ** 2, 0.0)))
+    ox, orad, x, goal = _saddle(r, gap, rb * r, angle, side, need + extra * r)
+    assert np.min(np.linalg.norm(ox - x, axis=1) - orad) >= r  # the agent can stand there
+    filler = closed_map(ox, orad, r)[0][2:]
+    assert len(filler) == 1 and np.linalg.norm(x - filler[0]) < 0.5 * gap + GRID_CLEARANCE * r  # in the mouth
+    routed = Router(goal[None], np.array([r]), ox, orad, points=x[None]).goals(x[None])[0]
+    assert np.dot(routed - x, x - x0) > 0.0  # out on its own side
+    assert np.linalg.norm(routed - x) > np.linalg.norm(goal - x)  # as far as the way round is long
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_plain_clf_cbf_gets_out_of_a_closed_gaps_narrowest_point(side):
+    """From the narrowest point of a gap 0.05 % narrower than the agent (the obstacle-field case above), plain
+    CLF-CBF — which has no rotation to turn it out — goes back the way it came and round the posts to its goal."""
+    r = 1.0
+    gap = 1.999 * r
+    ox, orad, x, goal = _saddle(r, gap, 0.7, 0.3, side, 0.06)
+    assert np.min(np.linalg.norm(ox - x, axis=1) - orad) >= r
+    sc = Scenario(name="closed-gap-saddle", starts=x[None], goals=goal[None], radii=np.array([r]), obstacles_x=ox,
+                  obstacles_r=orad, steps=1200)
+    assert compute_metrics(simulate(sc, Controller("clf-cbf"), stop_when_settled=True))["all_reached"]
+
+
 def test_route_parameter():
     assert preset("paper").route == "none" and preset("roundabout").route == "geodesic"
     with pytest.raises(InvalidParameterError, match="route must be one of"):

@@ -25,8 +25,12 @@ gap open, and without the fillers it also kept open gaps the agent cannot pass (
 which the route then led.  An agent can still stand in the mouth of such a gap with its centre inside the filler's
 clearance, where no cell about it is reached: there it steers by the way out — the field extended into the cells the
 route does not reach by their nearest reached cell (its value plus the distance to it, a Euclidean distance
-transform) — and not at its goal through the gap (measured: plain CLF-CBF from the mouth stayed there; with the way
-out it is home in 8.6 s, as the resolving methods, which had got out by turning, in 9.3 s).
+transform), in the direction straight out of the filler, −(x − c)/‖x − c‖ from its centre c — and not at its goal
+through the gap (measured: plain CLF-CBF from the mouth stayed there; with the way out it is home in 8.6 s, as the
+resolving methods, which had got out by turning, in 9.3 s).  The direction is the filler's, not the nearest reached
+cell's: an agent that has slid into a gap a little narrower than itself stands just off its narrowest point (the
+filler's centre), on the side it came in by, where the nearest reached cell lies on either side by the grid's
+roundoff — and on the far side it led the agent on into the gap (an obstacle field: stuck there for 100 s).
 Shapes: agent axis first, x (N, d) with d = 2 or 3, lengths in the scenario's unit.
 """
 
@@ -137,9 +141,10 @@ class _Field:
 
 
 @njit(cache=True)
-def _routed(x, goal, radius, ox, orad, lo, cell, shape, value, grad, free, out):  # noqa: C901 - one pass per agent
-    """The routed goals (module docstring) of n agents into ``out`` (n, d): x, goal (n, d), radius (n,), the walls
-    (M, d), (M,), and fields k = 0 … n−1 on the grid (first centre lo (d,), side cell, shape (d,) cells)."""
+def _routed(x, goal, radius, ox, orad, fx, fclear, lo, cell, shape, value, grad, free, out):  # noqa: C901
+    """The routed goals (module docstring) of n agents into ``out`` (n, d): x, goal (n, d), radius (n,), the map
+    (M, d), (M,), its fillers' centres (F, d) and clearances (F,), and fields k = 0 … n−1 on the grid (first centre
+    lo (d,), side cell, shape (d,) cells)."""
     n, d = x.shape
     stride = np.ones(d, dtype=np.int64)
     for a in range(d - 2, -1, -1):
@@ -158,7 +163,9 @@ def _routed(x, goal, radius, ox, orad, lo, cell, shape, value, grad, free, out):
             s = min(max((x[i, a] - lo[a]) / cell, 0.0), shape[a] - 1.000001)
             base[a] = int(np.floor(s))
             frac[a] = s - base[a]
+        mouth = False
         for reached in (True, False):  # the corners the route reaches; where it reaches none, the way out
+            mouth = not reached
             dist, weight = 0.0, 0.0
             g[:] = 0.0
             for corner in range(2 ** d):
@@ -176,6 +183,8 @@ def _routed(x, goal, radius, ox, orad, lo, cell, shape, value, grad, free, out):
                     g[a] += w * grad[i, flat, a]
             if weight > 1e-12:
                 break
+        if mouth and weight > 1e-12:  # in a closed gap's mouth: out of it on the side where the agent stands
+            _out_of_mouth(x[i], fx, fclear, weight, g)
         norm = 0.0
         for a in range(d):
             norm += g[a] * g[a]
@@ -186,6 +195,32 @@ def _routed(x, goal, radius, ox, orad, lo, cell, shape, value, grad, free, out):
         for a in range(d):  # x − d ∇d/‖∇d‖, blended into the goal by the sight
             routed = x[i, a] - dist * g[a] / (weight * norm)
             out[i, a] = sight * goal[i, a] + (1.0 - sight) * routed
+
+
+@njit(cache=True, inline="always")
+def _out_of_mouth(x, fx, fclear, weight, g):
+    """Where x (d,) lies within the clearance of a filler (the nearest such, fx (F, d), fclear (F,)), the direction
+    g (d,) of the way out (a sum of corner gradients of total ``weight``) becomes −weight (x − c)/‖x − c‖, c that
+    filler's centre: straight out of the gap's mouth on the
+    side where the agent stands — it cannot be past the filler's centre, the gap's narrowest point (narrower than
+    the agent), so that is the side it came in by.  The nearest reached cell, which the field's extension follows,
+    can lie on either side there (measured: an agent at the narrowest point of a gap 0.05 % too narrow was steered
+    on through it for 100 s).  Elsewhere (or at the centre itself) g is left as it is."""
+    best, k = 0.0, -1
+    for f in range(fx.shape[0]):
+        s = 0.0
+        for a in range(x.shape[0]):
+            s += (x[a] - fx[f, a]) ** 2
+        s = np.sqrt(s)
+        if s < fclear[f] and (k < 0 or s - fclear[f] < best):
+            best, k = s - fclear[f], f
+    if k < 0:
+        return
+    s = best + fclear[k]
+    if s <= 1e-9 * fclear[k]:
+        return
+    for a in range(x.shape[0]):
+        g[a] = weight * (fx[k, a] - x[a]) / s
 
 
 def _gradient(value: Array, cell: float) -> list[Array]:
@@ -243,7 +278,13 @@ def closed_map(ox: Array, orad: Array, radius: float) -> tuple[Array, Array]:
     between two of them closer than 2r whose surfaces do not touch, a filler disc that closes the gap (centred
     between the surfaces, radius half the gap) — a gap the agent cannot pass is closed on its map, for the grid and
     the sight test alike.  A filler whose centre lies inside a wall disc closes nothing (two discs of one wall a few
-    apart), nor one whose centre a wider filler covers: both are left out."""
+    apart), nor one whose centre a wider filler covers: both are left out.  The fillers come last."""
+    wx, wr, fx, fr = _map_parts(ox, orad, radius)
+    return np.concatenate([wx, fx]), np.concatenate([wr, fr])
+
+
+def _map_parts(ox: Array, orad: Array, radius: float) -> tuple[Array, Array, Array, Array]:
+    """The walls (centres, radii) and the fillers (centres, radii) of :func:`closed_map`."""
     on_map = walls(ox, orad, radius)
     wx, wr = ox[on_map], orad[on_map]
     pairs, gap = _closed_gaps(wx, wr, radius)
@@ -261,7 +302,7 @@ def closed_map(ox: Array, orad: Array, radius: float) -> tuple[Array, Array]:
             if keep and np.any(np.linalg.norm(centre[keep] - centre[k], axis=1) < 0.5 * gap[keep]):
                 continue
             keep.append(int(k))
-    return np.concatenate([wx, centre[keep]]), np.concatenate([wr, 0.5 * gap[keep] + 1e-6 * radius])
+    return wx, wr, centre[keep].reshape(-1, ox.shape[1]), 0.5 * gap[keep] + 1e-6 * radius
 
 
 class _Plan(NamedTuple):
@@ -272,6 +313,8 @@ class _Plan(NamedTuple):
     radii: Array
     walls_x: Array
     walls_r: Array
+    fillers_x: Array  #: (F, d) the fillers' centres
+    fillers_clear: Array  #: (F,) their radii + ρ_g r: within, no cell of the route is reached
     field: _Field
 
 
@@ -304,10 +347,12 @@ class Router:
             cover = np.concatenate([self.goals_[self.groups == g], pts[pgroups == g]])
             for radius in np.unique(self.radii[self.groups == g]):
                 agents = np.flatnonzero((self.groups == g) & (self.radii == radius))
-                wx, wr = closed_map(ox, orad, float(radius))
+                wx, wr, fx, fr = _map_parts(ox, orad, float(radius))
+                wx, wr = np.concatenate([wx, fx]), np.concatenate([wr, fr])  # closed_map
                 if len(wr):
                     field = _Field(wx, wr, float(radius), self.goals_[agents], cover)
-                    self._plans.append(_Plan(agents, self.goals_[agents], self.radii[agents], wx, wr, field))
+                    self._plans.append(_Plan(agents, self.goals_[agents], self.radii[agents], wx, wr, fx,
+                                             fr + GRID_CLEARANCE * radius, field))
 
     @property
     def active(self) -> bool:
@@ -321,6 +366,7 @@ class Router:
             f = plan.field
             routed = np.empty((len(plan.agents), x.shape[1]))
             _routed(np.ascontiguousarray(x[plan.agents], dtype=float), plan.goals, plan.radii, plan.walls_x,
-                    plan.walls_r, f.lo, f.cell, f.cells, f.value, f.grad, f.free, routed)
+                    plan.walls_r, plan.fillers_x, plan.fillers_clear, f.lo, f.cell, f.cells, f.value, f.grad, f.free,
+                    routed)
             out[plan.agents] = routed
         return out
