@@ -225,6 +225,17 @@ def test_an_agent_at_a_closed_gaps_narrowest_point_is_routed_out_the_way_it_came
 
 
 @pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_out_of_a_closed_gaps_narrowest_point_in_3d(side):
+    """The same between two spheres: the way out is straight out of the filler on the agent's side (any d)."""
+    r, gap, ra, rb = 0.8, 1.999 * 0.8, 1.12, 0.56
+    ox, orad = np.array([[0.0, 0.0, 0.0], [0.0, ra + gap + rb, 0.0]]), np.array([ra, rb])
+    assert len(closed_map(ox, orad, r)[1]) == 3  # the two spheres and the filler between them
+    x, goal = np.array([side * 0.05 * r, ra + 0.5 * gap, 0.02 * r]), np.array([-side * 8.0 * r, ra + 0.5 * gap, 0.0])
+    routed = Router(goal[None], np.array([r]), ox, orad, points=x[None]).goals(x[None])[0]
+    assert np.sign(routed[0] - x[0]) == side and np.linalg.norm(routed - x) > np.linalg.norm(goal - x)
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
 def test_plain_clf_cbf_gets_out_of_a_closed_gaps_narrowest_point(side):
     """From the narrowest point of a gap 0.05 % narrower than the agent (the obstacle-field case above), plain
     CLF-CBF — which has no rotation to turn it out — goes back the way it came and round the posts to its goal."""
