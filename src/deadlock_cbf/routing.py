@@ -201,11 +201,11 @@ def _routed(x, goal, radius, ox, orad, fx, fclear, lo, cell, shape, value, grad,
 def _out_of_mouth(x, fx, fclear, weight, g):
     """Where x (d,) lies within the clearance of a filler (the nearest such, fx (F, d), fclear (F,)), the direction
     g (d,) of the way out (a sum of corner gradients of total ``weight``) becomes −weight (x − c)/‖x − c‖, c that
-    filler's centre: straight out of the gap's mouth on the
-    side where the agent stands — it cannot be past the filler's centre, the gap's narrowest point (narrower than
-    the agent), so that is the side it came in by.  The nearest reached cell, which the field's extension follows,
-    can lie on either side there (measured: an agent at the narrowest point of a gap 0.05 % too narrow was steered
-    on through it for 100 s).  Elsewhere (or at the centre itself) g is left as it is."""
+    filler's centre: straight out of the gap's mouth on the side where the agent stands — it cannot be past the
+    filler's centre, the gap's narrowest point (narrower than the agent), so that is the side it came in by.  The
+    nearest reached cell, which the field's extension follows, can lie on either side there (measured: an agent at
+    the narrowest point of a gap 0.05 % too narrow was steered on through it for 100 s).  Elsewhere (or at the
+    centre itself) g is left as it is."""
     best, k = 0.0, -1
     for f in range(fx.shape[0]):
         s = 0.0
