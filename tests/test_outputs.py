@@ -103,5 +103,56 @@ def test_sigterm_leaves_nothing(tmp_path):
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert proc.returncode == 130 and "interrupted" in err
+    assert proc.returncode == 130 and "interrupted" in err, err[-2000:]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupt_inside_compiled_code_is_an_interrupt(tmp_path, monkeypatch, capsys):
+    """Ctrl-C or SIGTERM while compiled code calls back into Python reaches the command line as a SystemError
+    caused by the KeyboardInterrupt (seen in CI): it is an interruption (130), not an internal error (3), and the
+    temporary folder is removed."""
+    from deadlock_cbf import simulator
+
+    real, calls = simulator.gather, []
+
+    def gather(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:  # mid-run, after the temporary folder exists
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as exc:
+                raise SystemError("CPUDispatcher(<function _gather>) returned a result with an exception set") from exc
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(simulator, "gather", gather)
+    rc = main(["run", "head-on", "--method", "clf-cbf", "--steps", "20", "--out", str(tmp_path / "run")])
+    assert rc == 130 and "interrupted" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == [] and len(calls) == 3
+
+
+@pytest.mark.parametrize("steps", [4, 4000])
+def test_swallowed_sigterm_still_ends_the_run(tmp_path, monkeypatch, capsys, steps):
+    """A SIGTERM whose KeyboardInterrupt is swallowed (as inside a ctypes callback of the compiler) still ends the
+    run as interrupted and leaves nothing: the interrupt is raised again, and a run that completes anyway is not
+    committed."""
+    import signal
+
+    from deadlock_cbf import simulator
+
+    real, calls = simulator.gather, []
+
+    def gather(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)  # the handler raises at the next bytecode, here
+            except KeyboardInterrupt:
+                pass  # swallowed
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(simulator, "gather", gather)
+    before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGALRM)
+    rc = main(["run", "head-on", "--method", "clf-cbf", "--steps", str(steps), "--out", str(tmp_path / "run")])
+    assert rc == 130 and "interrupted" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == [] and len(calls) >= 2
+    assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGALRM)) == before  # handlers restored

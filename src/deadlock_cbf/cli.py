@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 from . import __version__
 from .errors import DeadlockCBFError
+from .outputs import TERMINATED
 from .params import DEFAULT_PRESET, METHODS, PARAM_DOCS, PRESETS
 
 __all__ = ["main", "build_parser"]
@@ -199,6 +200,19 @@ def _one_line_warning(message: Warning | str, category: type[Warning], filename:
     print(f"deadlock-cbf: warning: {message}", file=sys.stderr)
 
 
+def _interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` was caused by Ctrl-C or SIGTERM: a KeyboardInterrupt raised while compiled code had called
+    back into Python (numba unpickling a constant) reaches us wrapped in a SystemError."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     warnings.showwarning = _one_line_warning
@@ -235,6 +249,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("deadlock-cbf: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # noqa: BLE001 - a bug of ours: one line for the user, the traceback with --debug
+        if _interrupted(exc) or TERMINATED["terminated"]:
+            print("deadlock-cbf: interrupted", file=sys.stderr)
+            return 130
         if args.debug:
             raise
         print(f"deadlock-cbf: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback "

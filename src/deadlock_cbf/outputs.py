@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .errors import DeadlockCBFError
 
-__all__ = ["MARKER", "output_dir", "is_tool_output"]
+__all__ = ["MARKER", "TERMINATED", "output_dir", "is_tool_output"]
 
 #: written into every output folder; its presence is what makes a folder replaceable by ``--overwrite``
 MARKER = ".deadlock-cbf-output"
@@ -72,19 +72,47 @@ def _umask() -> int:
     return mask
 
 
+#: SIGTERM inside :func:`output_dir`: ``terminated`` once received; ``retry`` while KeyboardInterrupt is re-raised
+TERMINATED = {"terminated": False, "retry": False}
+
+_RETRY_S = 0.1  # while a SIGTERM is pending, KeyboardInterrupt is raised again this often (s)
+
+
+def _stop_retries() -> None:
+    TERMINATED["retry"] = False
+    signal.setitimer(signal.ITIMER_REAL, 0.0)
+
+
 @contextlib.contextmanager
 def _terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM raises KeyboardInterrupt inside the block (main thread only), so cleanup runs."""
+    """SIGTERM raises KeyboardInterrupt inside the block (main thread only), so cleanup runs.
+
+    A KeyboardInterrupt raised while compiled code has called back into Python can be swallowed ("Exception
+    ignored on calling ctypes callback") or surface as another error (a SystemError); so the signal also sets
+    ``TERMINATED["terminated"]`` and raises again every :data:`_RETRY_S` seconds (SIGALRM) until cleanup starts.
+    """
     def handler(signum: int, frame: object) -> None:
+        if TERMINATED["terminated"] and not TERMINATED["retry"]:
+            return  # cleaning up already: let it finish
+        TERMINATED.update(terminated=True, retry=True)
+        signal.setitimer(signal.ITIMER_REAL, _RETRY_S, _RETRY_S)
         raise KeyboardInterrupt
+
+    def again(signum: int, frame: object) -> None:
+        if TERMINATED["retry"]:
+            raise KeyboardInterrupt
     try:
         old = signal.signal(signal.SIGTERM, handler)
     except ValueError:  # not the main thread
         yield
         return
+    TERMINATED.update(terminated=False, retry=False)
+    old_alarm = signal.signal(signal.SIGALRM, again)
     try:
         yield
     finally:
+        _stop_retries()
+        signal.signal(signal.SIGALRM, old_alarm)
         signal.signal(signal.SIGTERM, old)
 
 
@@ -102,6 +130,8 @@ def output_dir(out: str | Path, overwrite: bool = False, flag: str = "--out") ->
         tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
         try:
             yield tmp
+            if TERMINATED["terminated"]:  # the interrupt was swallowed and the block ran on: never commit it
+                raise KeyboardInterrupt
             (tmp / MARKER).write_text("written by deadlock-cbf; --overwrite may replace this folder\n")
             tmp.chmod(0o777 & ~_umask())
             old = None
@@ -110,6 +140,7 @@ def output_dir(out: str | Path, overwrite: bool = False, flag: str = "--out") ->
                 os.replace(target, old / "previous")
             os.replace(tmp, target)
         except BaseException:
+            _stop_retries()
             shutil.rmtree(tmp, ignore_errors=True)
             raise
     if old is not None:
