@@ -3,7 +3,7 @@
 # (31-50) that neither the suite (1-5), the tuning (11-14) nor the unseen sweep (21-30) run, and that no parameter
 # was chosen on — success rates with four times the suite's sample, ORCA (the `orca` method, extra `peers`) beside.
 # Run by: python benchmarks/evidence.py --sweep benchmarks/campaign.yaml --out docs/evidence/campaign
-#             --work out/campaign-sweep --jobs 2        (780 runs, 8 min on 2 cores; resumable)
+#             --work out/campaign-sweep --jobs 2        (800 runs, 11 min on 2 cores; resumable)
 name: campaign
 runs:
   - &classes
@@ -30,3 +30,8 @@ runs:
     scenarios:
       - {builtin: crowd-3d, agents: 30, label: 3D crowd N=30 (5 %)}
     methods: [adaptive, deadlock-resolution, clf-cbf]  # no ORCA in 3D; clf-cbf: adaptive's efficiency against it
+  # the one 2-D class where plain clf-cbf gets everyone home (suite: 4/5): adaptive's efficiency against it there too
+  - <<: *classes
+    scenarios:
+      - {builtin: corridor, agents: 8, label: corridor N=8 (two-way)}
+    methods: [clf-cbf]
