@@ -79,8 +79,9 @@ _RETRY_S = 0.1  # while a SIGTERM is pending, KeyboardInterrupt is raised again 
 
 
 def _stop_retries() -> None:
-    TERMINATED["retry"] = False
-    signal.setitimer(signal.ITIMER_REAL, 0.0)
+    if TERMINATED["retry"]:  # only the timer this module armed
+        TERMINATED["retry"] = False
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
 
 
 @contextlib.contextmanager
