@@ -85,8 +85,9 @@ def _stop_retries() -> None:
 
 
 @contextlib.contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM raises KeyboardInterrupt inside the block (main thread only), so cleanup runs.
+def _terminate_as_interrupt() -> Iterator[dict[str, bool]]:
+    """SIGTERM raises KeyboardInterrupt inside the block (main thread only), so cleanup runs; the block gets a
+    record whose ``terminated`` says whether a SIGTERM arrived inside it.
 
     A KeyboardInterrupt raised while compiled code has called back into Python can be swallowed ("Exception
     ignored on calling ctypes callback") or surface as another error (a SystemError); so the signal also sets
@@ -96,21 +97,23 @@ def _terminate_as_interrupt() -> Iterator[None]:
         if TERMINATED["terminated"] and not TERMINATED["retry"]:
             return  # cleaning up already: let it finish
         TERMINATED.update(terminated=True, retry=True)
+        block["terminated"] = True
         signal.setitimer(signal.ITIMER_REAL, _RETRY_S, _RETRY_S)
         raise KeyboardInterrupt
 
     def again(signum: int, frame: object) -> None:
         if TERMINATED["retry"]:
             raise KeyboardInterrupt
+    block = {"terminated": False}
     try:
         old = signal.signal(signal.SIGTERM, handler)
     except ValueError:  # not the main thread
-        yield
+        yield block
         return
     TERMINATED.update(terminated=False, retry=False)
     old_alarm = signal.signal(signal.SIGALRM, again)
     try:
-        yield
+        yield block
     finally:
         _stop_retries()
         signal.signal(signal.SIGALRM, old_alarm)
@@ -127,11 +130,11 @@ def output_dir(out: str | Path, overwrite: bool = False, flag: str = "--out") ->
     target = Path(os.path.realpath(Path(out).expanduser()))  # follows a symbolic link, resolves '.', '..'
     _check_target(target, overwrite, flag)
     target.parent.mkdir(parents=True, exist_ok=True)
-    with _terminate_as_interrupt():
+    with _terminate_as_interrupt() as block:
         tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
         try:
             yield tmp
-            if TERMINATED["terminated"]:  # the interrupt was swallowed and the block ran on: never commit it
+            if block["terminated"]:  # the interrupt was swallowed and the block ran on: never commit it
                 raise KeyboardInterrupt
             (tmp / MARKER).write_text("written by deadlock-cbf; --overwrite may replace this folder\n")
             tmp.chmod(0o777 & ~_umask())
