@@ -179,16 +179,12 @@ def angle(Q):
     return np.arccos(np.clip((np.trace(Q, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
 
 
-def limited(obs):
-    """Whether each agent (N,) has robot limit rows (any nonzero row)."""
-    return np.zeros(len(obs.x), dtype=bool) if obs.limit_A is None else np.any(obs.limit_A != 0, axis=(1, 2))
-
-
 def roundabout_alpha(p, obs):
     """The CBF rate of each row (N, K): min(α, α_r) against a moving obstacle and for an agent with robot limit rows
     (any nonzero row), α otherwise."""
+    limited = np.zeros(len(obs.x), dtype=bool) if obs.limit_A is None else np.any(obs.limit_A != 0, axis=(1, 2))
     moving = obs.other_static & np.any(others_u(obs) != 0, axis=2)
-    return np.where(moving | limited(obs)[:, None], min(p.alpha, p.alpha_robot), p.alpha)
+    return np.where(moving | limited[:, None], min(p.alpha, p.alpha_robot), p.alpha)
 
 
 def roundabout_risk(p, obs):
@@ -243,12 +239,6 @@ def roundabout_build(p: Params, method: str, obs):
     wmax = np.maximum(w_agents, w_obstacles * stall)  # obstacles count only where the agent stalls
     if method == "adaptive":
         zeta = np.where(sensed, expit(p.steepness * (risk - p.c)), 0.0) * wmax ** (1.0 / p.activation_range) * gate
-        # only as far as the agent misses its CLF's pace ½γ max(‖x − ĝ‖, r) (not in track mode, not with limits)
-        to_goal = goal - obs.x
-        dist = np.linalg.norm(to_goal, axis=1)
-        progress = np.einsum("nd,nd->n", obs.u_last, to_goal) / np.where(dist > 0, dist, 1.0)
-        shortfall = np.clip(1.0 - progress / (0.5 * p.gamma * np.maximum(dist, obs.radius)), 0.0, 1.0)
-        zeta = np.where((p.clf_mode == "track") | limited(obs), zeta, zeta * shortfall)
     elif method == "deadlock-resolution":
         zeta = wmax * gate
     else:

@@ -276,35 +276,3 @@ def test_a_crowd_settled_at_its_goals_stays_put(seed, n, spacing):
         traj = simulate(sc, ctl)
         assert np.max(np.abs(traj.x - x[None])) == 0.0
         assert np.all(traj.zeta == 0.0)
-
-
-@settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 10**6), d=st.sampled_from([2, 3]), share=st.floats(-0.5, 1.5))
-def test_adaptive_resolves_only_as_far_as_the_agent_misses_its_clf_pace(seed, d, share):
-    """ζ_i of ``adaptive`` = shortfall_i · (the risk-only ζ of track mode), shortfall_i = clip(1 − ū_iᵀe_i / (½γ
-    max(‖x_i − g_i‖, r_i)), 0, 1): zero for an agent that keeps its CLF's pace past a neighbour, the full indicator
-    for one at rest; with robot limit rows the indicator is the risk-only one.  Random, all-distinct parameters."""
-    from deadlock_cbf import Observation
-
-    rng = np.random.default_rng(seed)
-    ranges = dict(gamma=(0.3, 3.0), c=(-2.0, -0.2), steepness=(1.0, 8.0), activation_range=(1.0, 5.0),
-                  goal_gate=(0.8, 2.5), alpha=(0.5, 4.0))
-    p = preset("roundabout").replace(**{k: float(rng.uniform(*v)) for k, v in ranges.items()})
-    r = float(rng.uniform(0.2, 2.0))
-    x, goal = rng.normal(size=d) * 3, rng.normal(size=d) * 3 + 8 * r
-    e = (goal - x) / np.linalg.norm(goal - x)
-    pace = 0.5 * p.gamma * max(np.linalg.norm(goal - x), r)
-    side = rng.normal(size=d)
-    side -= (side @ e) * e
-    u = share * pace * e + rng.uniform(0, 2) * side  # sideways motion does not count as progress
-    nb = x + (2.0 + rng.uniform(0.01, 0.5)) * r * (e + 0.3 * side / np.linalg.norm(side)) / np.hypot(1, 0.3)
-    obs = dict(x=x, goal=goal, radius=r, Q=np.eye(d) if d == 3 else 0.0, u_last=u, neighbor_x=[nb],
-               neighbor_radius=[r], neighbor_u=[-rng.uniform(1.0, 2.0) * pace * e], neighbor_waiting=[0.0])
-    slack = Controller("adaptive", p).command(Observation(**obs)).zeta
-    risk_only = Controller("adaptive", p.replace(clf_mode="track")).command(Observation(**obs)).zeta
-    assert risk_only > 1e-3  # a neighbour in range: the indicator is on
-    np.testing.assert_allclose(slack, np.clip(1.0 - share, 0.0, 1.0) * risk_only, rtol=1e-9, atol=1e-12)
-    limits = dict(limit_A=np.vstack([np.eye(d), -np.eye(d)]), limit_b=np.full(2 * d, 1e3))
-    limited = [Controller("adaptive", q).command(Observation(**obs, **limits)).zeta
-               for q in (p, p.replace(clf_mode="track"))]  # (its CBF rate is α_r: another risk)
-    np.testing.assert_allclose(limited[0], limited[1], rtol=1e-9, atol=1e-12)

@@ -4,7 +4,6 @@ rule (docs/formulation.md, rows *give way* and *yield*; the roundabout kernel co
     gate_i(κ) = 1 − exp(−‖x_i − g_i‖²/(κ r_i)²)                   (0 at the goal, → 1 away from it; κ_g for ζ)
     waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · gate_i(κ_w)   (no progress towards the goal, away from it)
     π(x) = cᵀx                                                     (the common order of the yield rule)
-    shortfall_i = clip(1 − ū_iᵀe_i / (½γ max(‖x_i − g_i‖, r_i)), 0, 1)  (the CLF's pace the agent misses)
 
 Shapes: agent axis first (x (N, d)), lengths in the scenario's unit, velocities in length/s.
 """
@@ -66,22 +65,6 @@ def _waits(x, goal, u, ri, gamma, wait_gate, stall_speed):
         toward += u[a] * (goal[a] - x[a])
     progress = max(toward, 0.0) / np.sqrt(dist2) if dist2 > 0.0 else 0.0  # max(ūᵀe, 0)
     return _stall(progress, ri, _gate(dist2, ri, wait_gate), gamma, stall_speed)
-
-
-@njit(cache=True, inline="always")
-def _shortfall(x, goal, u, ri, gamma):
-    """shortfall_i ∈ [0, 1] of one agent at x (d,) steering to ``goal`` (d,) with broadcast velocity ū (d,): the
-    share of the decrease rate its CLF asks for that ū misses.  The CLF row asks V̇ ≤ −γV of V = ‖x − g‖², i.e.
-    progress ūᵀe ≥ ½γ‖x − g‖ (the CLF's pace); shortfall = (V̇ + γV)/(γV) at ū, clipped to [0, 1] — the CLF
-    counterpart of the CBF-inspired risk: 0 while the agent keeps (or beats) the pace, 1 at rest or going back.
-    The pace is floored at ½γ r_i so that it stays defined at the goal (where the gate switches ζ off anyway)."""
-    dist2, toward = 0.0, 0.0
-    for a in range(x.shape[0]):
-        dist2 += (x[a] - goal[a]) ** 2
-        toward += u[a] * (goal[a] - x[a])
-    dist = np.sqrt(dist2)
-    progress = toward / dist if dist > 0.0 else 0.0  # ūᵀe
-    return min(max(1.0 - progress / (0.5 * gamma * max(dist, ri)), 0.0), 1.0)
 
 
 @njit(cache=True)

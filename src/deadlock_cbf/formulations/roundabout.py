@@ -44,11 +44,9 @@ the evidence):
 * risk, scale-free and N-free (the worst neighbour, not the mean):
       R_i = max_j −(ḣ_ij + α h_ij) / (r_i + r_j)²,  ḣ_ij = ∇h_ijᵀ(ū_i − ū_j),
   with ū the broadcast velocity low-pass filtered with time constant τ (less chatter, mechanism 3);
-* ``adaptive``: ζ_i = σ(t(R_i − c)) · max_j w_j^{1/λ} · gate · shortfall_i, w_j as above, λ the activation range,
-  gate = 1 − exp(−‖x_i − g_i‖² / (κ_g r_i)²), shortfall_i (give_way) how far ū_i misses the CLF's pace towards the
-  goal ĝ_i it steers to: on only near a neighbour, only as far as the agent is held back (at full pace plain CLF-CBF
-  takes it home), and off at a crowded goal; no shortfall where the command is smoothed or limited (track mode,
-  robot limit rows: the agent slows late, and reading its slowdown resolved too late; docs/formulation.md);
+* ``adaptive``: ζ_i = σ(t(R_i − c)) · max_j w_j^{1/λ} · gate, with w_j as above, λ the activation range and
+  gate = 1 − exp(−‖x_i − g_i‖² / (κ_g r_i)²): the risk switches the resolution on only near a neighbour, and
+  agents already at a crowded goal stop circulating;
 * ``deadlock-resolution`` (always on, no risk switch): ζ_i = max_j w_j · gate, the analogue of the ψ(h) that weights
   Reis's auxiliary CBF;  ``clf-cbf``: ζ = 0;
 * no auxiliary D-CBF: the common turning sense clears pairwise and multi-neighbour wedges alike (mechanism 2);
@@ -79,7 +77,7 @@ from ..equations.risk import indicator, responsibility, risk_term
 from ..equations.rows import box_rows, cbf_row, cleared, clf_row, cost, track_clf
 from ..equations.so import axis_rotation, rotation_angle, turn_axis
 from .base import METHOD_CODE, Array, Formulation
-from .give_way import ROOM, YIELD, _gate, _priority, _shortfall, _stall, _waits, waiting
+from .give_way import ROOM, YIELD, _gate, _priority, _stall, _waits, waiting
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -196,19 +194,14 @@ def _pair_rate(g, obs, i, j, alpha):
 
 
 @njit(cache=True, inline="always")
-def _limited(obs, i):
-    """Whether agent i has robot limit rows (a profile: it brakes and turns within its limits)."""
+def _alpha(g, obs, i):
+    """The CBF rate of agent i: at most α_r where it has robot limit rows (a profile: it brakes within its limits),
+    else α."""
     for r in range(obs.limit_A.shape[1]):
         for c in range(obs.limit_A.shape[2]):
             if obs.limit_A[i, r, c] != 0.0:
-                return True
-    return False
-
-
-@njit(cache=True, inline="always")
-def _alpha(g, obs, i):
-    """The CBF rate of agent i: at most α_r where it has robot limit rows, else α."""
-    return min(g.alpha, g.alpha_robot) if _limited(obs, i) else g.alpha
+                return min(g.alpha, g.alpha_robot)
+    return g.alpha
 
 
 #: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
@@ -295,8 +288,6 @@ def rows(g, obs, i, qp):
     wmax = max(w_agents, w_obstacles * stall)
     if g.method == 2:
         zeta = (indicator(R, g.c, g.steepness) if count > 0 else 0.0) * wmax ** (1.0 / g.activation_range) * gate
-        if not g.track and not _limited(obs, i):  # only as far as it misses its CLF's pace (module docstring)
-            zeta *= _shortfall(xi, gi, obs.u_last[i], ri, g.gamma)
     elif g.method == 1:
         zeta = wmax * gate
     else:
