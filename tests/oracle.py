@@ -204,6 +204,31 @@ def waiting(p: Params, x, goal, radius, u):
     return np.exp(-((np.maximum(toward, 0.0) / (p.stall_speed * p.gamma * radius)) ** 2)) * gate
 
 
+def roundabout_lead(p: Params, obs, w, stall, w_agents):
+    """(N,) whether the obstacles lead the turning sense: stalled at an obstacle in the way along e_i (ahead, lateral
+    distance < r_i + r_o + m): s_i max w_io > max_agent w_ij; or at a parked agent j in the way whose right (seen from
+    i) an obstacle o closes to less than 2(r_i + m): s_i max_{j,o} p_j w_io > 0.3, with
+    p_j = (1 − waiting_j) exp(−(‖ū_j‖/(νγr_j))²)."""
+    eg = obs.goal - obs.x
+    dist = np.linalg.norm(eg, axis=1)
+    e = eg / np.where(dist > 0, dist, 1.0)[:, None]
+    rel = obs.other_x - obs.x[:, None, :]
+    along = np.einsum("nkd,nd->nk", rel, e)
+    lateral = np.abs(rel[..., 0] * e[:, None, 1] - rel[..., 1] * e[:, None, 0])
+    way = obs.mask & (along > 0) & (lateral < obs.radius[:, None] + obs.other_radius + p.margin)
+    static = obs.other_static
+    block = np.where(way & static, w, 0.0).max(axis=1, initial=0.0)
+    speed = np.linalg.norm(others_u(obs), axis=2)
+    parked = (1.0 - obs.waiting_array()) * np.exp(-((speed / (p.stall_speed * p.gamma * obs.other_radius)) ** 2))
+    jo = obs.other_x[:, None, :, :] - obs.other_x[:, :, None, :]  # (N, K_j, K_o, 2): x_o − x_j
+    right = jo[..., 0] * e[:, None, None, 1] - jo[..., 1] * e[:, None, None, 0] > 0
+    gap = np.linalg.norm(jo, axis=-1) - obs.other_radius[:, None, :] - obs.other_radius[:, :, None]
+    closes = right & (gap < 2.0 * (obs.radius + p.margin)[:, None, None]) & (obs.mask & static)[:, None, :]
+    closes &= (way & ~static)[:, :, None]
+    passage = np.where(closes, parked[:, :, None] * w[:, None, :], 0.0).max(axis=(1, 2), initial=0.0)
+    return (stall * block > w_agents) | (stall * passage > 0.3)
+
+
 def roundabout_build(p: Params, method: str, obs):
     n, d = obs.x.shape
     risk, h_scaled, h, gh = roundabout_risk(p, obs)
@@ -256,7 +281,7 @@ def roundabout_build(p: Params, method: str, obs):
         norm = np.linalg.norm(eg, axis=1) * np.linalg.norm(rel, axis=1)
         strength = np.abs(cross) / np.where(norm > 0, norm, 1.0) * (norm > 0)
         side = np.where(cross >= 0, 1.0, -1.0)
-        switch = (w_obstacles * stall > w_agents) & ((strength > 0.2) | (np.abs(theta) <= 1e-3))
+        switch = roundabout_lead(p, obs, w, stall, w_agents) & ((strength > 0.2) | (np.abs(theta) <= 1e-3))
         sense = np.where(switch, side, sense)
     else:
         theta = np.clip(angle(obs.Q), 0.0, p.escape_angle)

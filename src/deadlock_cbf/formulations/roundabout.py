@@ -36,10 +36,12 @@ the evidence):
 * obstacles only where stalled: the proximity that switches the resolution on is w_i = max(max_{j agent} w_j,
   s_i · max_{j obstacle} w_j) — beside a wall an agent that moves slides towards its goal as plain CLF-CBF does
   (turning its goal along the wall drove agents away from gaps), and it turns only where it stalls;
-* turning sense (2D): θ is signed and σ_i θ ∈ [0, θ_cap] for a sense σ_i = ±1 — the common sense +1 among agents
-  (the roundabout); where the stalled obstacles lead (s_i max_obstacle w_j > max_agent w_j), the side that turns the
-  goal away from the obstacles' weighted centroid x̄_obs, σ_i = sign((g − x) × (x̄_obs − x)) — round a convex
-  corner into a gap rather than along the wall; an open rotation keeps its sign unless that side is clear
+* turning sense (2D, module ``sense``): θ is signed and σ_i θ ∈ [0, θ_cap] for a sense σ_i = ±1 — the common
+  sense +1 among agents (the roundabout); where the obstacles lead, the side that turns the goal away from the
+  obstacles' weighted centroid x̄_obs, σ_i = sign((g − x) × (x̄_obs − x)) — round a convex corner into a gap rather
+  than along the wall.  They lead only where they close the way: stalled at an obstacle ahead (s_i max_{o ahead}
+  w_o > max_agent w_j) or at a parked agent whose common-sense side an obstacle closes — never for a wall beside an
+  agent whose way ahead is open (a corridor's lanes).  An open rotation keeps its sign unless that side is clear
   (|sin ∠(g − x, x̄_obs − x)| > SIDE_SWITCH).  In 3D the common sense about n_i;
 * risk, scale-free and N-free (the worst neighbour, not the mean):
       R_i = max_j −(ḣ_ij + α h_ij) / (r_i + r_j)²,  ḣ_ij = ∇h_ijᵀ(ū_i − ū_j),
@@ -78,6 +80,7 @@ from ..equations.rows import box_rows, cbf_row, cleared, clf_row, cost, track_cl
 from ..equations.so import axis_rotation, rotation_angle, turn_axis
 from .base import METHOD_CODE, Array, Formulation
 from .give_way import ROOM, YIELD, _gate, _priority, _stall, _waits, waiting
+from .sense import _proximity, obstacles_lead, turning_sense
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -117,12 +120,6 @@ class RoundaboutGains(NamedTuple):
     speed_factor: float
     track: bool  #: clf_mode "track"
     alpha_robot: float  #: cap on α for an agent with robot limit rows and for its rows against moving obstacles
-
-
-@njit(cache=True, inline="always")
-def _proximity(h, rsum):
-    """w_ij = exp(−max(h_ij/(r_i + r_j)², 0)): 1 in contact, → 0 far away."""
-    return np.exp(-max(h / (rsum * rsum), 0.0))
 
 
 @njit(cache=True, inline="always")
@@ -204,39 +201,6 @@ def _alpha(g, obs, i):
     return g.alpha
 
 
-#: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
-CLOSED = 1e-3
-#: an open rotation switches to the obstacles' side only when |sin ∠(g − x, x̄_obs − x)| exceeds this (hysteresis)
-SIDE_SWITCH = 0.2
-
-
-@njit(cache=True, inline="always")
-def _obstacle_side(obs, i, away):
-    """(σ, |sin φ|) in 2D: σ = +1 or −1, the turning sense that turns agent i's goal away from the proximity-weighted
-    centroid x̄_obs of the obstacles it senses (σ = sign((g − x) × (x̄_obs − x)); ``away`` ∝ x̄_obs − x), and φ the
-    angle between the goal direction and the direction of x̄_obs (|sin φ| small: the goal lies straight behind the
-    obstacles)."""
-    xi, gi = obs.x[i], obs.goal[i]
-    cx, cy = away[0], away[1]
-    ex, ey = gi[0] - xi[0], gi[1] - xi[1]
-    cross = ex * cy - ey * cx
-    norm = np.sqrt((ex * ex + ey * ey) * (cx * cx + cy * cy))
-    return (1.0 if cross >= 0.0 else -1.0), (abs(cross) / norm if norm > 0.0 else 0.0)
-
-
-@njit(cache=True, inline="always")
-def _sense(obs, i, away, theta, obstacles_lead):
-    """The turning sense σ_i ∈ {+1, −1} (2D): the sign of an open rotation is kept; where obstacles lead the
-    proximity, the side away from them (a held sense switches only when that side is clear, |sin φ| > SIDE_SWITCH);
-    otherwise the common sense +1 of the roundabout."""
-    sense = -1.0 if theta < -CLOSED else 1.0
-    if obstacles_lead:
-        side, strength = _obstacle_side(obs, i, away)
-        if strength > SIDE_SWITCH or abs(theta) <= CLOSED:
-            sense = side
-    return sense
-
-
 @njit(cache=True)
 def risk(g, obs, i):
     """The scale-free worst-neighbour risk R_i (what agent i broadcasts)."""
@@ -296,7 +260,8 @@ def rows(g, obs, i, qp):
         ctr[c] = centroid[c] / wsum if wsum > 0 else xi[c]
     if d == 2:  # a signed angle: σθ ∈ [0, θ_cap] with the sense σ_i
         theta = min(max(rotation_angle(obs.Q[i]), -g.escape_angle), g.escape_angle)
-        sense = _sense(obs, i, away, theta, w_obstacles * stall > w_agents)
+        lead = w_obstacles > 0.0 and obstacles_lead(g, obs, i, hs, stall, w_agents)
+        sense = turning_sense(obs, i, away, theta, lead)
     else:  # 3D: the common sense about the axis n_i
         theta = min(max(rotation_angle(obs.Q[i]), 0.0), g.escape_angle)
         sense = 1.0

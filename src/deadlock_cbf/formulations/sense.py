@@ -1,0 +1,134 @@
+"""The turning sense of the default formulation in 2D: which way agent i turns its goal (docs/formulation.md, row
+*turning sense*; the roundabout kernel reads it).
+
+    w_ij = exp(−max(h_ij/(r_i + r_j)², 0))                      (proximity: 1 in contact, → 0 far away)
+    σ_i = +1                                                    (the common sense of the roundabout: among agents)
+    σ_i = sign((g_i − x_i) × (x̄_obs − x_i))   where the obstacles lead (turn the goal away from them)
+
+The obstacles lead only where they close agent i's way (s_i its stall, routed goal g_i, e_i = (g_i − x_i)/‖·‖):
+* ahead: s_i · max_{o ∈ B_i} w_io > max_{j agent} w_ij, B_i the obstacles that agent i's disc meets moving along
+  e_i ((x_o − x_i)ᵀe_i > 0 and a lateral distance below r_i + r_o + m) — the wall in front of a gap, a post in
+  the way;
+* round a parked agent: s_i · max w_io p_j > PASSAGE_LEAD over the agents j in the way along e_i and the obstacles o
+  on the side the common sense passes j by (its right seen from i) closer to j than an agent's diameter
+  2(r_i + m), with p_j = (1 − waiting_j) exp(−(‖ū_j‖/(ν γ r_j))²) how much j is parked (at its goal, at rest: it
+  will not make way by passing on its own right) — then i turns the other way round j.
+
+Beside a wall with the way ahead open — two streams in a corridor, each in its lane — the common sense holds: an
+agent with a wall on its right turning away from it steers into the oncoming lane (the corridor jams of
+docs/liveness.md, where walls led wherever an agent stalled near one).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+
+__all__ = ["CLOSED", "SIDE_SWITCH", "PASSAGE_LEAD"]
+
+#: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
+CLOSED = 1e-3
+#: an open rotation switches to the obstacles' side only when |sin ∠(g − x, x̄_obs − x)| exceeds this (hysteresis)
+SIDE_SWITCH = 0.2
+#: the obstacles closing the common-sense passage round a parked agent lead where s_i w_io p_j exceeds this
+PASSAGE_LEAD = 0.3
+
+
+@njit(cache=True, inline="always")
+def _proximity(h, rsum):
+    """w_ij = exp(−max(h_ij/(r_i + r_j)², 0)): 1 in contact, → 0 far away."""
+    return np.exp(-max(h / (rsum * rsum), 0.0))
+
+
+@njit(cache=True, inline="always")
+def _heading(obs, i):
+    """(e_x, e_y) the unit direction from agent i to its routed goal, (0, 0) at the goal."""
+    ex, ey = obs.goal[i, 0] - obs.x[i, 0], obs.goal[i, 1] - obs.x[i, 1]
+    en = np.sqrt(ex * ex + ey * ey)
+    return (ex / en, ey / en) if en > 0.0 else (0.0, 0.0)
+
+
+@njit(cache=True, inline="always")
+def _in_way(obs, i, j, ex, ey, reach):
+    """Whether sensed other j lies ahead of agent i along (e_x, e_y), its centre within ``reach`` of i's line."""
+    dx, dy = obs.other_x[i, j, 0] - obs.x[i, 0], obs.other_x[i, j, 1] - obs.x[i, 1]
+    return dx * ex + dy * ey > 0.0 and abs(dx * ey - dy * ex) < reach
+
+
+@njit(cache=True, inline="always")
+def _parked(g, obs, i, j):
+    """p_j = (1 − waiting_j) exp(−(‖ū_j‖/(ν γ r_j))²): how much agent j is parked — at its goal and at rest."""
+    speed = np.sqrt(obs.other_u[i, j, 0] ** 2 + obs.other_u[i, j, 1] ** 2)
+    return (1.0 - obs.other_waiting[i, j]) * np.exp(-(speed / (g.stall_speed * g.gamma * obs.other_radius[i, j])) ** 2)
+
+
+@njit(cache=True, inline="always")
+def _blocked(g, obs, i, hs, ex, ey):
+    """max w_io over the obstacles o in agent i's way along (e_x, e_y) (0 if none)."""
+    ri, best = obs.radius[i], 0.0
+    for o in range(obs.other_x.shape[1]):
+        if obs.mask[i, o] and obs.other_static[i, o]:
+            rsum = ri + obs.other_radius[i, o] + g.margin
+            if _in_way(obs, i, o, ex, ey, rsum):
+                best = max(best, _proximity(hs[o], rsum))
+    return best
+
+
+@njit(cache=True, inline="always")
+def _passage(g, obs, i, hs, ex, ey):
+    """max_{j, o} w_io p_j over the parked agents j in agent i's way and the obstacles o that close the passage the
+    common sense takes round j (on j's right seen from i, o's surface within 2(r_i + m) of j's)."""
+    ri, K, best = obs.radius[i], obs.other_x.shape[1], 0.0
+    for j in range(K):
+        if not obs.mask[i, j] or obs.other_static[i, j]:
+            continue
+        rj = obs.other_radius[i, j]
+        if not _in_way(obs, i, j, ex, ey, ri + rj + g.margin):
+            continue
+        pj = _parked(g, obs, i, j)
+        for o in range(K):
+            if not obs.mask[i, o] or not obs.other_static[i, o]:
+                continue
+            ox, oy = obs.other_x[i, o, 0] - obs.other_x[i, j, 0], obs.other_x[i, o, 1] - obs.other_x[i, j, 1]
+            right = ox * ey - oy * ex > 0.0  # (x_o − x_j) along (e_y, −e_x), the right of e
+            if right and np.sqrt(ox * ox + oy * oy) - obs.other_radius[i, o] - rj < 2.0 * (ri + g.margin):
+                best = max(best, pj * _proximity(hs[o], ri + obs.other_radius[i, o] + g.margin))
+    return best
+
+
+@njit(cache=True, inline="always")
+def obstacles_lead(g, obs, i, hs, stall, w_agents):
+    """Whether the obstacles lead agent i's turning sense (module docstring); hs (K,): h_ij of every sensed other."""
+    ex, ey = _heading(obs, i)
+    if stall * _blocked(g, obs, i, hs, ex, ey) > w_agents:
+        return True
+    return stall * _passage(g, obs, i, hs, ex, ey) > PASSAGE_LEAD
+
+
+@njit(cache=True, inline="always")
+def _obstacle_side(obs, i, away):
+    """(σ, |sin φ|) in 2D: σ = +1 or −1, the turning sense that turns agent i's goal away from the proximity-weighted
+    centroid x̄_obs of the obstacles it senses (σ = sign((g − x) × (x̄_obs − x)); ``away`` ∝ x̄_obs − x), and φ the
+    angle between the goal direction and the direction of x̄_obs (|sin φ| small: the goal lies straight behind the
+    obstacles)."""
+    xi, gi = obs.x[i], obs.goal[i]
+    cx, cy = away[0], away[1]
+    ex, ey = gi[0] - xi[0], gi[1] - xi[1]
+    cross = ex * cy - ey * cx
+    norm = np.sqrt((ex * ex + ey * ey) * (cx * cx + cy * cy))
+    return (1.0 if cross >= 0.0 else -1.0), (abs(cross) / norm if norm > 0.0 else 0.0)
+
+
+@njit(cache=True, inline="always")
+def turning_sense(obs, i, away, theta, lead):
+    """The turning sense σ_i ∈ {+1, −1} (2D): the sign of an open rotation is kept; where the obstacles lead, the
+    side away from them (a held sense switches only when that side is clear, |sin φ| > SIDE_SWITCH); otherwise the
+    common sense +1 of the roundabout."""
+    sense = -1.0 if theta < -CLOSED else 1.0
+    if lead:
+        side, strength = _obstacle_side(obs, i, away)
+        if strength > SIDE_SWITCH or abs(theta) <= CLOSED:
+            sense = side
+    return sense
