@@ -343,3 +343,18 @@ def test_obstacles_lead_the_turning_sense_only_where_they_close_the_way(seed, sc
         assert omega < 0.0, (case, omega)
     else:
         assert omega >= -1e-9 * p.omega_max, (case, omega)
+
+
+@pytest.mark.parametrize("seed", [34, 38, 46, 47])
+def test_two_way_corridor_keeps_its_lanes(seed):
+    """The liveness campaign's corridor instances where stalled agents beside a wall turned away from it into the
+    oncoming lane (6.4–8.4× plain CLF-CBF's time when any nearby wall led the turning sense): both resolution
+    methods get every agent home safely within 1.10× the time plain `clf-cbf` takes, which gets home here too."""
+    sc = builtin("corridor", 8, seed)
+    times = {}
+    for method in ("clf-cbf", *RESOLVING):
+        _, m = _run(sc, method, steps=3000, **sc.params)
+        assert m["all_reached"] and m["collisions"] == 0 and m["fallbacks"] == 0, (method, m["final_distance"])
+        times[method] = max(m["time_to_goal"])
+    for method in RESOLVING:
+        assert times[method] <= 1.10 * times["clf-cbf"], (method, times)
