@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+from .give_way import _stall
 
 __all__ = ["CLOSED", "SIDE_SWITCH", "PASSAGE_LEAD"]
 
@@ -59,9 +60,10 @@ def _in_way(obs, i, j, ex, ey, reach):
 
 @njit(cache=True, inline="always")
 def _parked(g, obs, i, j):
-    """p_j = (1 − waiting_j) exp(−(‖ū_j‖/(ν γ r_j))²): how much agent j is parked — at its goal and at rest."""
+    """p_j = (1 − waiting_j) exp(−(‖ū_j‖/(ν γ r_j))²): how much agent j is parked — at its goal and at rest (the
+    stall factor of give_way with the gate 1 − waiting_j)."""
     speed = np.sqrt(obs.other_u[i, j, 0] ** 2 + obs.other_u[i, j, 1] ** 2)
-    return (1.0 - obs.other_waiting[i, j]) * np.exp(-(speed / (g.stall_speed * g.gamma * obs.other_radius[i, j])) ** 2)
+    return _stall(speed, obs.other_radius[i, j], 1.0 - obs.other_waiting[i, j], g.gamma, g.stall_speed)
 
 
 @njit(cache=True, inline="always")
