@@ -229,6 +229,24 @@ def roundabout_lead(p: Params, obs, w, stall, w_agents):
     return (stall * block > w_agents) | (stall * passage > 0.3)
 
 
+def roundabout_keep_right(p: Params, obs, w, goal):
+    """(N, 2) the steered goal turned clockwise about x_i by φ_i = 0.3 max_{j agent ahead} w_ij^{1/λ} o_j, with
+    o_j = clip(−ū_jᵀe_i/(½γr_j), 0, 1) and e_i the unit routed-goal direction, where a sensed obstacle's surface lies
+    within 5 r_i of agent i's."""
+    eg = obs.goal - obs.x
+    dist = np.linalg.norm(eg, axis=1)
+    e = eg / np.where(dist > 0, dist, 1.0)[:, None]
+    gap = np.linalg.norm(obs.other_x - obs.x[:, None, :], axis=2) - obs.other_radius - obs.radius[:, None]
+    confined = np.any(obs.mask & obs.other_static & (gap < 5.0 * obs.radius[:, None]), axis=1)
+    ahead = obs.mask & ~obs.other_static & (np.einsum("nkd,nd->nk", obs.other_x - obs.x[:, None, :], e) > 0)
+    speed = -np.einsum("nkd,nd->nk", others_u(obs), e) / (0.5 * p.gamma * np.where(ahead, obs.other_radius, 1.0))
+    wl = w ** (1.0 / p.activation_range)
+    phi = 0.3 * confined * np.where(ahead, wl * np.clip(speed, 0.0, 1.0), 0.0).max(axis=1, initial=0.0)
+    c, s = np.cos(phi), np.sin(phi)
+    rel = goal - obs.x
+    return obs.x + np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], axis=1)
+
+
 def roundabout_build(p: Params, method: str, obs):
     n, d = obs.x.shape
     risk, h_scaled, h, gh = roundabout_risk(p, obs)
@@ -257,6 +275,8 @@ def roundabout_build(p: Params, method: str, obs):
     Y = np.where((norm > 0) & (method != "clf-cbf"), Y, 0.0)
     retreat = obs.x + ROOM * obs.radius[:, None] * back / np.where(norm > 0, norm, 1.0)[:, None]
     goal = goal + Y[:, None] * (retreat - goal)
+    if d == 2 and method != "clf-cbf":  # keep right of oncoming agents where confined
+        goal = roundabout_keep_right(p, obs, w, goal)
     speed = np.linalg.norm(obs.u_last, axis=1)
     stall = np.exp(-((speed / (p.stall_speed * p.gamma * obs.radius)) ** 2)) * gate
     w_agents = np.where(static, 0.0, w).max(axis=1, initial=0.0)

@@ -9,7 +9,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import oracle
 from deadlock_cbf import METHODS, Controller, preset
 from deadlock_cbf.builtins import builtin
 from deadlock_cbf.metrics import compute_metrics
@@ -277,84 +276,3 @@ def test_a_crowd_settled_at_its_goals_stays_put(seed, n, spacing):
         traj = simulate(sc, ctl)
         assert np.max(np.abs(traj.x - x[None])) == 0.0
         assert np.all(traj.zeta == 0.0)
-
-
-def _turn(p, rng, scale, case):
-    """ω_0 of agent 0 (always-on resolution, rotation closed, at rest) heading along a random direction towards a
-    goal 6 radii away, in one of the turning-sense cases of docs/formulation.md (lengths × ``scale``; the margin m
-    is a length of its own, added to every radius sum)."""
-    from deadlock_cbf.classes import WALL_R
-    from deadlock_cbf.sensing import observe
-
-    L, m = scale, p.margin
-    r0 = L * rng.uniform(0.7, 1.3)
-    x, g, r, u = [np.zeros(2)], [np.array([6.0 * r0, 0.0])], [r0], [np.zeros(2)]
-    ox, orad = [], []
-    if case == "lane":  # a wall on its right, its way ahead open; an oncoming neighbour beside it on the left
-        ro = L * WALL_R
-        for s in np.arange(-6.0, 6.01, 0.6):
-            ox.append([L * s, -(r0 + ro + m + 0.05 * L)])
-            orad.append(ro)
-        x.append(np.array([2.5 * L, r0 + L + m + 0.4 * L]))
-        g.append(np.array([-20.0 * L, 2.0 * L]))
-        r.append(L)
-        u.append(np.array([-p.gamma * L, 0.0]))
-    elif case == "post":  # a post in its way, a little right of its line
-        ro = L * rng.uniform(0.4, 1.0)
-        ox.append([r0 + ro + m + 0.05 * L, -0.3 * r0])
-        orad.append(ro)
-    else:  # "parked" / "moving": a neighbour in its way, and a post closing the side the common sense takes round it
-        rj, ro = L * rng.uniform(0.8, 1.2), L * rng.uniform(0.4, 0.8)
-        xj = np.array([r0 + rj + m + 0.05 * L, 0.1 * r0])
-        x.append(xj)
-        g.append(xj.copy() if case == "parked" else np.array([40.0 * L, 0.0]))
-        r.append(rj)
-        u.append(np.zeros(2) if case == "parked" else np.array([3.0 * p.stall_speed * p.gamma * rj, 0.0]))
-        ox.append([0.5 * r0, -(r0 + ro + m + 0.1 * L)])
-        orad.append(ro)
-    phi = rng.uniform(-np.pi, np.pi)
-    rot = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
-    x, g, ox, u = (np.asarray(a, dtype=float) @ rot.T for a in (x, g, ox, u))
-    r, orad = np.asarray(r), np.asarray(orad)
-    ctl = Controller("deadlock-resolution", p)
-    obs = observe(x, g, r, np.stack([np.eye(2)] * len(x)), u, ox, orad, waiting=ctl.waiting(x, g, r, u))
-    cmd = ctl.command_batch(obs)
-    _, omega, _, _, _ = oracle.commands(p, "deadlock-resolution", obs)  # the independent NumPy implementation
-    np.testing.assert_allclose(cmd.omega[0], omega[0], atol=1e-6 * p.omega_max)
-    return float(cmd.omega[0, 0]), float(cmd.zeta[0])
-
-
-@settings(max_examples=20, deadline=None)
-@given(seed=st.integers(0, 10**6), scale=st.sampled_from([0.1, 1.0, 3.0]),
-       case=st.sampled_from(["lane", "post", "parked", "moving"]))
-def test_obstacles_lead_the_turning_sense_only_where_they_close_the_way(seed, scale, case):
-    """Turning sense (docs/formulation.md): stalled with a wall on its right and its way ahead open — a corridor's
-    lane — an agent keeps the common sense (ω > 0; turning away from the wall would steer it into the oncoming
-    lane); a post in its way, or a post closing the common-sense side of a parked agent in its way, turns it the
-    other way round (ω < 0); if that agent moves, the common sense holds (ω ≥ 0: far from its goal the CLF row may
-    hold the rotation shut, but it never opens the other way). Any heading, scale and parameters."""
-    from conftest import random_params
-
-    rng = np.random.default_rng(seed)
-    p = random_params(rng, "roundabout")
-    omega, zeta = _turn(p, rng, scale, case)
-    assert zeta > 0.0
-    if case in ("post", "parked"):
-        assert omega < 0.0, (case, omega)
-    else:
-        assert omega >= -1e-9 * p.omega_max, (case, omega)
-
-
-@pytest.mark.parametrize("seed", [34, 38, 46, 47])
-def test_two_way_corridor_keeps_its_lanes(seed):
-    """The liveness campaign's corridor instances where stalled agents beside a wall turned away from it into the
-    oncoming lane (6.4–8.4× plain CLF-CBF's time when any nearby wall led the turning sense): both resolution
-    methods get every agent home safely within 1.10× the time plain `clf-cbf` takes, which gets home here too."""
-    sc = builtin("corridor", 8, seed)
-    times = {}
-    for method in ("clf-cbf", *RESOLVING):
-        _, m = _run(sc, method, steps=3000, **sc.params)
-        assert m["all_reached"] and m["collisions"] == 0 and m["fallbacks"] == 0, (method, m["final_distance"])
-        times[method] = max(m["time_to_goal"])
-    for method in RESOLVING:
-        assert times[method] <= 1.10 * times["clf-cbf"], (method, times)

@@ -43,6 +43,9 @@ the evidence):
   w_o > max_agent w_j) or at a parked agent whose common-sense side an obstacle closes — never for a wall beside an
   agent whose way ahead is open (a corridor's lanes).  An open rotation keeps its sign unless that side is clear
   (|sin ∠(g − x, x̄_obs − x)| > SIDE_SWITCH).  In 3D the common sense about n_i;
+* keep right where confined (2D, module ``sense``): within CONFINED radii of an obstacle, ĝ_i is turned clockwise
+  about x_i by φ_i = KEEP_RIGHT max_{j ahead} w_j^{1/λ} o_j, o_j how fast agent j comes towards i — two streams in
+  a passage take their lanes before they meet (not ``clf-cbf``);
 * risk, scale-free and N-free (the worst neighbour, not the mean):
       R_i = max_j −(ḣ_ij + α h_ij) / (r_i + r_j)²,  ḣ_ij = ∇h_ijᵀ(ū_i − ū_j),
   with ū the broadcast velocity low-pass filtered with time constant τ (less chatter, mechanism 3);
@@ -80,7 +83,7 @@ from ..equations.rows import box_rows, cbf_row, cleared, clf_row, cost, track_cl
 from ..equations.so import axis_rotation, rotation_angle, turn_axis
 from .base import METHOD_CODE, Array, Formulation
 from .give_way import ROOM, YIELD, _gate, _priority, _stall, _waits, waiting
-from .sense import _proximity, obstacles_lead, turning_sense
+from .sense import _proximity, keep_right, obstacles_lead, turning_sense
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -243,6 +246,8 @@ def rows(g, obs, i, qp):
         y = (_waits(xi, obs.goal[i], obs.u_last[i], ri, g.gamma, g.wait_gate, g.stall_speed) * w_yield) ** YIELD
         for c in range(d):
             gi[c] += y * (xi[c] + ROOM * ri * yv[c] / np.sqrt(yn) - gi[c])
+    if d == 2 and g.method > 0 and w_obstacles > 0.0:  # keep right of oncoming agents where confined (not clf-cbf)
+        keep_right(g, obs, i, hs, gi)
     dist2 = goal_clf(xi, gi)
     speed = 0.0
     for c in range(d):

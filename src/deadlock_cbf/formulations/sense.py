@@ -1,5 +1,6 @@
-"""The turning sense of the default formulation in 2D: which way agent i turns its goal (docs/formulation.md, row
-*turning sense*; the roundabout kernel reads it).
+"""The sides of the default formulation in 2D: which way agent i turns its goal, and the side it keeps of oncoming
+agents where it is confined (docs/formulation.md, rows *turning sense* and *keep right*; the roundabout kernel reads
+both).
 
     w_ij = exp(−max(h_ij/(r_i + r_j)², 0))                      (proximity: 1 in contact, → 0 far away)
     σ_i = +1                                                    (the common sense of the roundabout: among agents)
@@ -17,6 +18,17 @@ The obstacles lead only where they close agent i's way (s_i its stall, routed go
 Beside a wall with the way ahead open — two streams in a corridor, each in its lane — the common sense holds: an
 agent with a wall on its right turning away from it steers into the oncoming lane (the corridor jams of
 docs/liveness.md, where walls led wherever an agent stalled near one).
+
+Keep right where confined: agent i steers to its goal ĝ_i turned clockwise about x_i by
+
+    φ_i = KEEP_RIGHT · max_{j agent ahead} w_ij^{1/λ} o_j,   o_j = clip(−ū_jᵀe_i / (½ γ r_j), 0, 1),
+
+over the sensed agents j ahead of it ((x_j − x_i)ᵀe_i > 0), o_j how fast j comes towards it (1 at the nominal pace
+of an agent one radius from its goal, ½γr_j) — where it is confined: a sensed obstacle's surface lies within
+CONFINED radii r_i of its own. Two streams in a passage then take their lanes before they meet instead of at the
+meeting, where a block of agents abreast has no side to turn to (the larger corridors' jam of docs/liveness.md); in
+the open the roundabout alone resolves crossings — keeping right there makes crossings and crowds slower
+(docs/liveness.md, *keep right*).
 """
 
 from __future__ import annotations
@@ -27,7 +39,7 @@ from numba import njit
 from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .give_way import _stall
 
-__all__ = ["CLOSED", "SIDE_SWITCH", "PASSAGE_LEAD"]
+__all__ = ["CLOSED", "SIDE_SWITCH", "PASSAGE_LEAD", "KEEP_RIGHT", "CONFINED"]
 
 #: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
 CLOSED = 1e-3
@@ -35,6 +47,10 @@ CLOSED = 1e-3
 SIDE_SWITCH = 0.2
 #: the obstacles closing the common-sense passage round a parked agent lead where s_i w_io p_j exceeds this
 PASSAGE_LEAD = 0.3
+#: φ_max [rad]: the largest angle by which a confined agent turns its goal to keep right of an oncoming one
+KEEP_RIGHT = 0.3
+#: an agent is confined where a sensed obstacle's surface lies within this many of its radii of its own
+CONFINED = 5.0
 
 
 @njit(cache=True, inline="always")
@@ -134,3 +150,26 @@ def turning_sense(obs, i, away, theta, lead):
         if strength > SIDE_SWITCH or abs(theta) <= CLOSED:
             sense = side
     return sense
+
+
+@njit(cache=True, inline="always")
+def keep_right(g, obs, i, hs, gi):
+    """Turn agent i's steered goal gi (2,) clockwise about x_i by φ_i (module docstring), in place, where it is
+    confined; hs (K,): h_ij of every sensed other."""
+    ex, ey = _heading(obs, i)
+    ri, confined, oncoming = obs.radius[i], False, 0.0
+    for j in range(obs.other_x.shape[1]):
+        if not obs.mask[i, j]:
+            continue
+        rj, rsum = obs.other_radius[i, j], ri + obs.other_radius[i, j] + g.margin
+        if obs.other_static[i, j]:
+            confined |= np.sqrt(max(hs[j] + rsum * rsum, 0.0)) - rj - ri < CONFINED * ri
+        elif (obs.other_x[i, j, 0] - obs.x[i, 0]) * ex + (obs.other_x[i, j, 1] - obs.x[i, 1]) * ey > 0.0:
+            toward = -(obs.other_u[i, j, 0] * ex + obs.other_u[i, j, 1] * ey) / (0.5 * g.gamma * rj)
+            w = _proximity(hs[j], rsum) ** (1.0 / g.activation_range)
+            oncoming = max(oncoming, w * min(max(toward, 0.0), 1.0))
+    if confined and oncoming > 0.0:
+        c, s = np.cos(KEEP_RIGHT * oncoming), np.sin(KEEP_RIGHT * oncoming)
+        dx, dy = gi[0] - obs.x[i, 0], gi[1] - obs.x[i, 1]
+        gi[0] = obs.x[i, 0] + c * dx + s * dy  # R(−φ)(ĝ − x): clockwise
+        gi[1] = obs.x[i, 1] - s * dx + c * dy
