@@ -231,13 +231,14 @@ def roundabout_lead(p: Params, obs, w, stall, w_agents):
 
 def roundabout_keep_right(p: Params, obs, w, goal):
     """(N, 2) the steered goal turned clockwise about x_i by φ_i = 0.3 max_{j agent ahead} w_ij^{1/λ} o_j, with
-    o_j = clip(−ū_jᵀe_i/(½γr_j), 0, 1) and e_i the unit routed-goal direction, where a sensed obstacle's surface lies
-    within 5 r_i of agent i's."""
+    o_j = clip(−ū_jᵀe_i/(½γr_j), 0, 1) and e_i the unit routed-goal direction, where the surface of a sensed obstacle
+    at rest lies within 5 r_i of agent i's."""
     eg = obs.goal - obs.x
     dist = np.linalg.norm(eg, axis=1)
     e = eg / np.where(dist > 0, dist, 1.0)[:, None]
     gap = np.linalg.norm(obs.other_x - obs.x[:, None, :], axis=2) - obs.other_radius - obs.radius[:, None]
-    confined = np.any(obs.mask & obs.other_static & (gap < 5.0 * obs.radius[:, None]), axis=1)
+    rest = np.all(others_u(obs) == 0.0, axis=2)  # movers and pressed neighbours do not confine
+    confined = np.any(obs.mask & obs.other_static & rest & (gap < 5.0 * obs.radius[:, None]), axis=1)
     ahead = obs.mask & ~obs.other_static & (np.einsum("nkd,nd->nk", obs.other_x - obs.x[:, None, :], e) > 0)
     speed = -np.einsum("nkd,nd->nk", others_u(obs), e) / (0.5 * p.gamma * np.where(ahead, obs.other_radius, 1.0))
     wl = w ** (1.0 / p.activation_range)

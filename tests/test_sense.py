@@ -15,7 +15,7 @@ from deadlock_cbf.builtins import builtin
 from deadlock_cbf.classes import WALL_R
 from deadlock_cbf.formulations.sense import CONFINED
 from deadlock_cbf.metrics import compute_metrics
-from deadlock_cbf.sensing import observe
+from deadlock_cbf.sensing import gather, observe, sensed
 from deadlock_cbf.simulator import simulate
 
 RESOLVING = ("deadlock-resolution", "adaptive")
@@ -106,8 +106,8 @@ def _keep_right(p, rng, scale, walls, oncoming):
     """cross(e, u_0)/‖u_0‖ of agent 0 (rotation closed, at its nominal pace along a random heading e towards a goal
     4 radii away) with a neighbour straight ahead on its line, 1.3–2 radius sums away, coming towards it
     (``oncoming``) or standing; walls of discs on both sides, mirrored about its line, ``walls`` = "near" (within
-    CONFINED radii), "far" (beyond), or none: the scene is symmetric about the line, so only the keep-right rule
-    can turn the command off it. For every method."""
+    CONFINED radii), "far" (beyond), "moving" (near, its discs drifting along it), or none: the scene is symmetric
+    about the line, so only the keep-right rule can turn the command off it. For every method."""
     L, m = scale, p.margin
     r0, rj = L * rng.uniform(0.7, 1.3), L * rng.uniform(0.7, 1.3)
     D = (r0 + rj + m) * rng.uniform(1.3, 2.0)
@@ -117,8 +117,8 @@ def _keep_right(p, rng, scale, walls, oncoming):
     u = np.array([[0.5 * p.gamma * r0, 0.0], [-rng.uniform(0.3, 1.2) * p.gamma * rj if oncoming else 0.0, 0.0]])
     ox = np.zeros((0, 2))
     if walls:
-        lateral = max(r0, rj) + L * WALL_R + m + L * rng.uniform(0.6, 1.2) if walls == "near" else \
-            r0 + L * WALL_R + (CONFINED + rng.uniform(0.1, 1.0)) * r0
+        lateral = r0 + L * WALL_R + (CONFINED + rng.uniform(0.1, 1.0)) * r0 if walls == "far" else \
+            max(r0, rj) + L * WALL_R + m + L * rng.uniform(0.6, 1.2)
         s = np.arange(-6.0, 12.01, 0.6) * L
         ox = np.concatenate([np.stack([s, np.full_like(s, lateral)], 1), np.stack([s, np.full_like(s, -lateral)], 1)])
     phi = rng.uniform(-np.pi, np.pi)
@@ -128,8 +128,14 @@ def _keep_right(p, rng, scale, walls, oncoming):
     sides = {}
     for method in ("clf-cbf", *RESOLVING):
         ctl = Controller(method, p)
-        obs = observe(x, g, r, np.stack([np.eye(2)] * 2), u, ox if walls else None,
-                      np.full(len(ox), L * WALL_R) if walls else None, waiting=ctl.waiting(x, g, r, u))
+        orad, Q = np.full(len(ox), L * WALL_R), np.stack([np.eye(2)] * 2)
+        if walls == "moving":  # the wall's discs drift along it: movers, which do not confine
+            ou = np.tile(0.1 * p.gamma * L * e, (len(ox), 1))
+            obs = gather(x, g, r, Q, u, *sensed(x, r, None, ox, orad), ox, orad, obstacle_u=ou,
+                         waiting=ctl.waiting(x, g, r, u))
+        else:
+            obs = observe(x, g, r, Q, u, ox if walls else None, orad if walls else None,
+                          waiting=ctl.waiting(x, g, r, u))
         u0 = ctl.command_batch(obs).u[0]
         np.testing.assert_allclose(u0, oracle.commands(p, method, obs)[0][0], atol=1e-6 * L)
         sides[method] = float(e[0] * u0[1] - e[1] * u0[0]) / float(np.linalg.norm(u0))
@@ -141,11 +147,12 @@ def _keep_right(p, rng, scale, walls, oncoming):
 def test_confined_agents_keep_right_of_oncoming_ones(seed, scale):
     """Keep right (docs/formulation.md): between walls, with a neighbour coming towards it, an agent of either
     resolution method turns its command to the right of its way (clockwise); plain `clf-cbf` does not, and with the
-    walls beyond CONFINED radii, in the open, or with the neighbour standing, no method does — any heading, scale
+    walls beyond CONFINED radii, moving (movers do not confine), in the open, or with the neighbour standing, no
+    method does — any heading, scale
     and parameters."""
     rng = np.random.default_rng(seed)
     p = random_params(rng, "roundabout", u_max=None)
-    for walls, oncoming in (("near", True), ("near", False), ("far", True), (None, True)):
+    for walls, oncoming in (("near", True), ("near", False), ("far", True), ("moving", True), (None, True)):
         sides = _keep_right(p, rng, scale, walls, oncoming)
         for method, side in sides.items():
             if walls == "near" and oncoming and method != "clf-cbf":

@@ -43,9 +43,9 @@ the evidence):
   w_o > max_agent w_j) or at a parked agent whose common-sense side an obstacle closes — never for a wall beside an
   agent whose way ahead is open (a corridor's lanes).  An open rotation keeps its sign unless that side is clear
   (|sin ∠(g − x, x̄_obs − x)| > SIDE_SWITCH).  In 3D the common sense about n_i;
-* keep right where confined (2D, module ``sense``): within CONFINED radii of an obstacle, ĝ_i is turned clockwise
-  about x_i by φ_i = KEEP_RIGHT max_{j ahead} w_j^{1/λ} o_j, o_j how fast agent j comes towards i — two streams in
-  a passage take their lanes before they meet (not ``clf-cbf``);
+* keep right where confined (2D, module ``sense``): within CONFINED radii of an obstacle at rest, ĝ_i is turned
+  clockwise about x_i by φ_i = KEEP_RIGHT max_{j ahead} w_j^{1/λ} o_j, o_j how fast agent j comes towards i — two
+  streams in a passage take their lanes before they meet (not ``clf-cbf``);
 * risk, scale-free and N-free (the worst neighbour, not the mean):
       R_i = max_j −(ḣ_ij + α h_ij) / (r_i + r_j)²,  ḣ_ij = ∇h_ijᵀ(ū_i − ū_j),
   with ū the broadcast velocity low-pass filtered with time constant τ (less chatter, mechanism 3);

@@ -24,11 +24,11 @@ Keep right where confined: agent i steers to its goal ĝ_i turned clockwise abou
     φ_i = KEEP_RIGHT · max_{j agent ahead} w_ij^{1/λ} o_j,   o_j = clip(−ū_jᵀe_i / (½ γ r_j), 0, 1),
 
 over the sensed agents j ahead of it ((x_j − x_i)ᵀe_i > 0), o_j how fast j comes towards it (1 at the nominal pace
-of an agent one radius from its goal, ½γr_j) — where it is confined: a sensed obstacle's surface lies within
-CONFINED radii r_i of its own. Two streams in a passage then take their lanes before they meet instead of at the
-meeting, where a block of agents abreast has no side to turn to (the larger corridors' jam of docs/liveness.md); in
-the open the roundabout alone resolves crossings — keeping right there makes crossings and crowds slower
-(docs/liveness.md, *keep right*).
+of an agent one radius from its goal, ½γr_j) — where it is confined: the surface of a sensed obstacle at rest (a
+wall, a post; not a mover or a pressed neighbour) lies within CONFINED radii r_i of its own. Two streams in a
+passage then take their lanes before they meet instead of at the meeting, where a block of agents abreast has no
+side to turn to (the larger corridors' jam of docs/liveness.md); in the open the roundabout alone resolves
+crossings — keeping right there makes crossings and crowds slower (docs/liveness.md, *keep right*).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ SIDE_SWITCH = 0.2
 PASSAGE_LEAD = 0.3
 #: φ_max [rad]: the largest angle by which a confined agent turns its goal to keep right of an oncoming one
 KEEP_RIGHT = 0.3
-#: an agent is confined where a sensed obstacle's surface lies within this many of its radii of its own
+#: an agent is confined where a sensed obstacle at rest lies within this many of its radii of its own (surfaces)
 CONFINED = 5.0
 
 
@@ -162,8 +162,9 @@ def keep_right(g, obs, i, hs, gi):
         if not obs.mask[i, j]:
             continue
         rj, rsum = obs.other_radius[i, j], ri + obs.other_radius[i, j] + g.margin
-        if obs.other_static[i, j]:
-            confined |= np.sqrt(max(hs[j] + rsum * rsum, 0.0)) - rj - ri < CONFINED * ri
+        if obs.other_static[i, j]:  # walls and posts confine; a mover or a pressed neighbour does not
+            rest = obs.other_u[i, j, 0] == 0.0 and obs.other_u[i, j, 1] == 0.0
+            confined |= rest and np.sqrt(max(hs[j] + rsum * rsum, 0.0)) - rj - ri < CONFINED * ri
         elif (obs.other_x[i, j, 0] - obs.x[i, 0]) * ex + (obs.other_x[i, j, 1] - obs.x[i, 1]) * ey > 0.0:
             toward = -(obs.other_u[i, j, 0] * ex + obs.other_u[i, j, 1] * ey) / (0.5 * g.gamma * rj)
             w = _proximity(hs[j], rsum) ** (1.0 / g.activation_range)
