@@ -83,7 +83,7 @@ from ..equations.rows import box_rows, cbf_row, cleared, clf_row, cost, track_cl
 from ..equations.so import axis_rotation, rotation_angle, turn_axis
 from .base import METHOD_CODE, Array, Formulation
 from .give_way import ROOM, YIELD, _gate, _priority, _stall, _waits, waiting
-from .sense import _proximity, keep_right, obstacles_lead, turning_sense
+from .sense import _proximity, keep_right, moving, obstacles_lead, turning_sense
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -186,11 +186,7 @@ def _neighbors(g, obs, i, alpha, hs, grads, rates, centroid, away, push, yv):
 def _pair_rate(g, obs, i, j, alpha):
     """The CBF rate of agent i's row against sensed other j: at most α_r against a moving obstacle (a mover, a robot
     that does not cooperate, a pressed neighbour: it makes no room), else agent i's own rate ``alpha``."""
-    if obs.other_static[i, j]:
-        for a in range(obs.other_u.shape[2]):
-            if obs.other_u[i, j, a] != 0.0:
-                return min(alpha, g.alpha_robot)
-    return alpha
+    return min(alpha, g.alpha_robot) if obs.other_static[i, j] and moving(obs, i, j) else alpha
 
 
 @njit(cache=True, inline="always")

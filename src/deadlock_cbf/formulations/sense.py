@@ -75,6 +75,16 @@ def _in_way(obs, i, j, ex, ey, reach):
 
 
 @njit(cache=True, inline="always")
+def moving(obs, i, j):
+    """Whether sensed other j has a velocity (a mover, a robot that does not cooperate, a pressed neighbour; a wall
+    or a post is at rest)."""
+    for a in range(obs.other_u.shape[2]):
+        if obs.other_u[i, j, a] != 0.0:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
 def _parked(g, obs, i, j):
     """p_j = (1 − waiting_j) exp(−(‖ū_j‖/(ν γ r_j))²): how much agent j is parked — at its goal and at rest (the
     stall factor of give_way with the gate 1 − waiting_j)."""
@@ -163,9 +173,8 @@ def keep_right(g, obs, i, hs, gi):
             continue
         rj, rsum = obs.other_radius[i, j], ri + obs.other_radius[i, j] + g.margin
         if obs.other_static[i, j]:  # walls and posts confine; a mover or a pressed neighbour does not
-            rest = obs.other_u[i, j, 0] == 0.0 and obs.other_u[i, j, 1] == 0.0
-            confined |= rest and np.sqrt(max(hs[j] + rsum * rsum, 0.0)) - rj - ri < CONFINED * ri
-        elif (obs.other_x[i, j, 0] - obs.x[i, 0]) * ex + (obs.other_x[i, j, 1] - obs.x[i, 1]) * ey > 0.0:
+            confined |= not moving(obs, i, j) and np.sqrt(max(hs[j] + rsum * rsum, 0.0)) - rj - ri < CONFINED * ri
+        elif _in_way(obs, i, j, ex, ey, np.inf):  # ahead
             toward = -(obs.other_u[i, j, 0] * ex + obs.other_u[i, j, 1] * ey) / (0.5 * g.gamma * rj)
             w = _proximity(hs[j], rsum) ** (1.0 / g.activation_range)
             oncoming = max(oncoming, w * min(max(toward, 0.0), 1.0))
