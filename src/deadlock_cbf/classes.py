@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ScenarioError
+from .reachability import unreachable_goals
 from .scenarios import Scenario
 
 __all__ = ["gap", "corridor", "bent_corridor", "intersection", "dense_crowd", "mixed_crowd", "platoons", "crowd_3d",
@@ -21,6 +22,7 @@ WALL_R = 0.5  #: radius of a wall disc
 WALL_STEP = 0.6  #: spacing of wall discs along a wall
 #: the scenario parameters of every class (sensing radius [length], speed bound [length/s])
 PARAMS = {"sensing_radius": 6.0, "u_max": 8.0}
+_DRAWS = 100  #: draws of an obstacle field before giving up on one with every goal reachable
 
 
 def wall(a: np.ndarray | list[float], b: np.ndarray | list[float]) -> np.ndarray:
@@ -206,20 +208,28 @@ def fence(n: int, seed: int | None = None) -> Scenario:
 
 def obstacle_field(n: int, seed: int | None = None) -> Scenario:
     """Random starts and goals among random obstacles: posts of radius 0.5–1.5 and short walls (length 4–10,
-    any orientation) in a square holding the agents at a 10 % area fraction."""
+    any orientation) in a square holding the agents at a 10 % area fraction.  An instance that seals some agent's
+    goal off from its start (a pocket whose every way in is narrower than the agent, :mod:`deadlock_cbf.reachability`)
+    is drawn again from the same generator: no controller could solve it."""
     rng = _rng(seed)
     side = float(np.sqrt(n * np.pi / 0.10))
-    walls_ = []
-    for _ in range(max(1, n // 6)):
-        a = rng.uniform(-side / 2, side / 2, 2)
-        angle, length = rng.uniform(0, np.pi), rng.uniform(4.0, 10.0)
-        walls_.append((a, a + length * np.array([np.cos(angle), np.sin(angle)])))
-    wx, wr = _walls(*walls_)
-    posts = rng.uniform(-side / 2, side / 2, (max(1, n // 3), 2))
-    prad = rng.uniform(0.5, 1.5, len(posts))
-    ox, orad = np.concatenate([wx, posts]), np.concatenate([wr, prad])
-    starts = _scatter(rng, np.ones(n), side, 2, avoid=(ox, orad))
-    goals = _scatter(rng, np.ones(n), side, 2, avoid=(ox, orad))
+    for _ in range(_DRAWS):
+        walls_ = []
+        for _ in range(max(1, n // 6)):
+            a = rng.uniform(-side / 2, side / 2, 2)
+            angle, length = rng.uniform(0, np.pi), rng.uniform(4.0, 10.0)
+            walls_.append((a, a + length * np.array([np.cos(angle), np.sin(angle)])))
+        wx, wr = _walls(*walls_)
+        posts = rng.uniform(-side / 2, side / 2, (max(1, n // 3), 2))
+        prad = rng.uniform(0.5, 1.5, len(posts))
+        ox, orad = np.concatenate([wx, posts]), np.concatenate([wr, prad])
+        starts = _scatter(rng, np.ones(n), side, 2, avoid=(ox, orad))
+        goals = _scatter(rng, np.ones(n), side, 2, avoid=(ox, orad))
+        if len(unreachable_goals(starts, goals, np.ones(n), ox, orad)) == 0:
+            break
+    else:
+        raise ScenarioError(f"obstacle-field: no instance of {n} agents with every goal reachable in {_DRAWS} draws "
+                            f"(seed {seed}); use fewer agents")
     return Scenario(name="obstacle-field", starts=starts, goals=goals, radii=np.ones(n), obstacles_x=ox,
                     obstacles_r=orad, steps=3000, params=dict(PARAMS),
                     description=f"{n} agents, random starts and goals among posts and short walls")

@@ -1,0 +1,67 @@
+"""Can an agent get from its start to its goal at all?  Connectivity of the free space of a disc among static discs.
+
+An agent of radius r can stand at p where every obstacle surface is at least r away, ‖p − o_k‖ ≥ r + ρ_k: the
+free configuration space.  A goal in another connected component of it than the start — a pocket whose every way
+in is a gap narrower than 2r — is out of reach of every controller that keeps the agent clear of the obstacles,
+whatever its liveness; a scenario generator must not draw such an instance (an obstacle field once sealed an
+agent's goal behind a post, 1.0 from a wall's end and 1.8 from the next post, and the run counted as a deadlock).
+
+The space is a grid of cells of ``cell``·r (4-connected), free where the centre clears every obstacle by
+(1 + margin)·r: a gap only a few per cent wider than the agent counts as closed, so "reachable" means reachable with
+that margin.  2-D; other agents are not obstacles here.  Lengths in the scenario's unit, agent axis first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+__all__ = ["unreachable_goals", "MARGIN", "CELL"]
+
+Array = NDArray[np.float64]
+
+MARGIN = 0.02  #: a gap must be 2(1 + MARGIN)·r wide to count as open
+CELL = 0.05  #: grid cell [radii]
+_PAD = 3.0  #: the grid reaches this many radii beyond every start, goal and obstacle (the open space round them)
+
+
+def unreachable_goals(starts: Array, goals: Array, radii: Array, obstacles_x: Array | None,
+                      obstacles_r: Array | None, margin: float = MARGIN, cell: float = CELL) -> NDArray[np.int_]:
+    """Indices (ascending) of the agents whose goal is not reachable from their start among the static discs.
+
+    Args:
+        starts, goals: (N, 2) [length].  radii: (N,) agent radii [length].
+        obstacles_x: (M, 2) obstacle centres, obstacles_r: (M,) their radii [length]; None or empty: none.
+        margin: the gap an agent passes is at least 2(1 + margin) r wide.  cell: the grid cell [radii].
+
+    Returns an empty array when every goal is reachable.  A start or goal that is itself not free (inside an
+    obstacle's reach) counts as unreachable.
+    """
+    starts, goals = np.asarray(starts, dtype=float), np.asarray(goals, dtype=float)
+    radii = np.asarray(radii, dtype=float)
+    if starts.ndim != 2 or starts.shape[1] != 2:
+        raise ValueError(f"unreachable_goals is 2-D: starts must be (N, 2). Got shape {starts.shape}")
+    if obstacles_x is None or len(obstacles_x) == 0:
+        return np.zeros(0, dtype=np.int_)
+    ox, orad = np.asarray(obstacles_x, dtype=float).reshape(-1, 2), np.asarray(obstacles_r, dtype=float)
+    bad: list[int] = []
+    for r in np.unique(radii):  # one grid and one labelling per distinct radius
+        agents = np.flatnonzero(radii == r)
+        step = cell * r
+        points = np.concatenate([starts[agents], goals[agents]])
+        lo = np.minimum(points.min(axis=0), (ox - orad[:, None]).min(axis=0)) - _PAD * r
+        hi = np.maximum(points.max(axis=0), (ox + orad[:, None]).max(axis=0)) + _PAD * r
+        axes = [lo[k] + step * np.arange(int(np.ceil((hi[k] - lo[k]) / step)) + 1) for k in range(2)]
+        blocked = np.zeros((len(axes[0]), len(axes[1])), dtype=bool)
+        for c, reach in zip(ox, orad + (1.0 + margin) * r):  # the cells closer than the reach to each centre
+            first = np.maximum(np.floor((c - reach - lo) / step).astype(int), 0)
+            last = np.minimum(np.ceil((c + reach - lo) / step).astype(int) + 1, blocked.shape)
+            dx, dy = axes[0][first[0]:last[0], None] - c[0], axes[1][None, first[1]:last[1]] - c[1]
+            blocked[first[0]:last[0], first[1]:last[1]] |= dx * dx + dy * dy < reach * reach
+        label, _ = ndimage.label(~blocked)
+        cells = np.clip(np.round((np.stack([starts[agents], goals[agents]]) - lo) / step).astype(int), 0,
+                        np.array(label.shape) - 1)  # (2, n, 2): the cells of the starts and of the goals
+        a, b = label[cells[0, :, 0], cells[0, :, 1]], label[cells[1, :, 0], cells[1, :, 1]]
+        bad.extend(int(i) for i in agents[(a == 0) | (a != b)])
+    return np.array(sorted(bad), dtype=np.int_)
