@@ -89,3 +89,21 @@ def test_a_pocket_the_oracle_and_the_check_agree_on():
 def test_reachability_is_2d_and_says_so():
     with pytest.raises(ValueError, match=r"2-D: starts must be \(N, 2\)"):
         unreachable_goals(np.zeros((1, 3)), np.ones((1, 3)), np.ones(1), np.zeros((1, 3)), np.ones(1))
+
+
+def test_a_scenario_with_a_sealed_goal_warns_before_it_runs():
+    # a goal inside a ring of eight posts whose gaps (≈ 1.3) are narrower than the agent (2): a clear warning naming
+    # the agent and the fix; a smaller agent (radius 0.5) passes the same gaps and gets none
+    import warnings
+
+    from deadlock_cbf.errors import ImpossibleTaskWarning
+    from deadlock_cbf.scenarios import Scenario
+
+    ring = 2.9 * np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], axis=1)
+    kw = dict(name="ring", starts=np.array([[10.0, 0.5], [-9.0, 0.0]]), goals=np.array([[-10.0, 0.0], [0.2, 0.1]]),
+              obstacles_x=ring, obstacles_r=np.full(8, 0.45))
+    with pytest.warns(ImpossibleTaskWarning, match=r"seal agent 1's goal \[0\.2, 0\.1\] off .* radius 1 .*widen a gap"):
+        Scenario(radii=np.ones(2), **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Scenario(radii=np.full(2, 0.5), **kw)

@@ -210,7 +210,8 @@ def obstacle_field(n: int, seed: int | None = None) -> Scenario:
     """Random starts and goals among random obstacles: posts of radius 0.5–1.5 and short walls (length 4–10,
     any orientation) in a square holding the agents at a 10 % area fraction.  An instance that seals some agent's
     goal off from its start (a pocket whose every way in is narrower than the agent, :mod:`deadlock_cbf.reachability`)
-    is drawn again from the same generator: no controller could solve it."""
+    is drawn again from the same generator: no controller could solve it (a field for more than about 250 agents,
+    over 4·10⁶ cells of 0.05 radii, is not checked)."""
     rng = _rng(seed)
     side = float(np.sqrt(n * np.pi / 0.10))
     for _ in range(_DRAWS):
@@ -225,7 +226,8 @@ def obstacle_field(n: int, seed: int | None = None) -> Scenario:
         ox, orad = np.concatenate([wx, posts]), np.concatenate([wr, prad])
         starts = _scatter(rng, np.ones(n), side, 2, avoid=(ox, orad))
         goals = _scatter(rng, np.ones(n), side, 2, avoid=(ox, orad))
-        if len(unreachable_goals(starts, goals, np.ones(n), ox, orad)) == 0:
+        sealed = unreachable_goals(starts, goals, np.ones(n), ox, orad)
+        if sealed is None or len(sealed) == 0:  # None: a field too large to check
             break
     else:
         raise ScenarioError(f"obstacle-field: no instance of {n} agents with every goal reachable in {_DRAWS} draws "

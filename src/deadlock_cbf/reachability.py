@@ -6,7 +6,7 @@ in is a gap narrower than 2r — is out of reach of every controller that keeps 
 whatever its liveness; a scenario generator must not draw such an instance (an obstacle field once sealed an
 agent's goal behind a post, 1.0 from a wall's end and 1.8 from the next post, and the run counted as a deadlock).
 
-The space is a grid of cells of ``cell``·r (4-connected), free where the centre clears every obstacle by
+The space is a grid of cells of ``cell``·r (8-connected), free where the centre clears every obstacle by
 (1 + margin)·r: a gap only a few per cent wider than the agent counts as closed, so "reachable" means reachable with
 that margin.  2-D; other agents are not obstacles here.  Lengths in the scenario's unit, agent axis first.
 """
@@ -17,26 +17,44 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-__all__ = ["unreachable_goals", "MARGIN", "CELL"]
+__all__ = ["unreachable_goals", "MARGIN", "CELL", "MAX_CELLS"]
 
 Array = NDArray[np.float64]
 
 MARGIN = 0.02  #: a gap must be 2(1 + MARGIN)·r wide to count as open
 CELL = 0.05  #: grid cell [radii]
+MAX_CELLS = 4e6  #: the largest grid checked (a few MB, tens of ms)
 _PAD = 3.0  #: the grid reaches this many radii beyond every start, goal and obstacle (the open space round them)
 
 
+def _free_labels(axes: list[Array], lo: Array, step: float, ox: Array, reach: Array) -> NDArray[np.int32]:
+    """Connected components (8-connected, so that the free cells in the cusp where two obstacles' reaches meet do
+    not form islands of their own; 0: blocked) of the grid cells whose centre is at least ``reach`` (M,)
+    from every obstacle centre (M, 2); the grid: cell centres ``axes`` from ``lo``, side ``step``."""
+    blocked = np.zeros((len(axes[0]), len(axes[1])), dtype=bool)
+    for c, rc in zip(ox, reach):  # only the cells within reach of each centre
+        first = np.maximum(np.floor((c - rc - lo) / step).astype(int), 0)
+        last = np.minimum(np.ceil((c + rc - lo) / step).astype(int) + 1, blocked.shape)
+        dx, dy = axes[0][first[0]:last[0], None] - c[0], axes[1][None, first[1]:last[1]] - c[1]
+        blocked[first[0]:last[0], first[1]:last[1]] |= dx * dx + dy * dy < rc * rc
+    return ndimage.label(~blocked, structure=np.ones((3, 3), dtype=bool))[0]
+
+
 def unreachable_goals(starts: Array, goals: Array, radii: Array, obstacles_x: Array | None,
-                      obstacles_r: Array | None, margin: float = MARGIN, cell: float = CELL) -> NDArray[np.int_]:
+                      obstacles_r: Array | None, margin: float = MARGIN, cell: float = CELL,
+                      max_cells: float = MAX_CELLS) -> NDArray[np.int_] | None:
     """Indices (ascending) of the agents whose goal is not reachable from their start among the static discs.
 
     Args:
         starts, goals: (N, 2) [length].  radii: (N,) agent radii [length].
         obstacles_x: (M, 2) obstacle centres, obstacles_r: (M,) their radii [length]; None or empty: none.
         margin: the gap an agent passes is at least 2(1 + margin) r wide.  cell: the grid cell [radii].
+        max_cells: the largest grid checked; a map larger than that many cells of the smallest radius is not
+            checked (None is returned).
 
-    Returns an empty array when every goal is reachable.  A start or goal that is itself not free (inside an
-    obstacle's reach) counts as unreachable.
+    Returns an empty array when every goal is reachable.  A start or goal closer than r to an obstacle surface
+    counts as unreachable; one within the margin of a surface (in a gap a little narrower than the margin asks)
+    counts as the nearest free cell it can get to.
     """
     starts, goals = np.asarray(starts, dtype=float), np.asarray(goals, dtype=float)
     radii = np.asarray(radii, dtype=float)
@@ -52,16 +70,20 @@ def unreachable_goals(starts: Array, goals: Array, radii: Array, obstacles_x: Ar
         points = np.concatenate([starts[agents], goals[agents]])
         lo = np.minimum(points.min(axis=0), (ox - orad[:, None]).min(axis=0)) - _PAD * r
         hi = np.maximum(points.max(axis=0), (ox + orad[:, None]).max(axis=0)) + _PAD * r
+        if np.prod((hi - lo) / step) > max_cells:
+            return None
         axes = [lo[k] + step * np.arange(int(np.ceil((hi[k] - lo[k]) / step)) + 1) for k in range(2)]
-        blocked = np.zeros((len(axes[0]), len(axes[1])), dtype=bool)
-        for c, reach in zip(ox, orad + (1.0 + margin) * r):  # the cells closer than the reach to each centre
-            first = np.maximum(np.floor((c - reach - lo) / step).astype(int), 0)
-            last = np.minimum(np.ceil((c + reach - lo) / step).astype(int) + 1, blocked.shape)
-            dx, dy = axes[0][first[0]:last[0], None] - c[0], axes[1][None, first[1]:last[1]] - c[1]
-            blocked[first[0]:last[0], first[1]:last[1]] |= dx * dx + dy * dy < reach * reach
-        label, _ = ndimage.label(~blocked)
+        label = _free_labels(axes, lo, step, ox, orad + (1.0 + margin) * r)
         cells = np.clip(np.round((np.stack([starts[agents], goals[agents]]) - lo) / step).astype(int), 0,
                         np.array(label.shape) - 1)  # (2, n, 2): the cells of the starts and of the goals
-        a, b = label[cells[0, :, 0], cells[0, :, 1]], label[cells[1, :, 0], cells[1, :, 1]]
-        bad.extend(int(i) for i in agents[(a == 0) | (a != b)])
+        ends = label[cells[..., 0], cells[..., 1]]
+        if np.any(ends == 0):  # a start or goal within the margin of a surface (e.g. in a gap a little too narrow)
+            # takes its nearest free cell if it can get there: in the same component of the free space without the
+            # margin (less a cell, for the rounding to cells)
+            exact = _free_labels(axes, lo, step, ox, orad + (1.0 - cell) * r)
+            nearest = ndimage.distance_transform_edt(label == 0, return_indices=True)[1]
+            to = nearest[0][cells[..., 0], cells[..., 1]], nearest[1][cells[..., 0], cells[..., 1]]
+            joined = (exact[cells[..., 0], cells[..., 1]] > 0) & (exact[to] == exact[cells[..., 0], cells[..., 1]])
+            ends = np.where((ends == 0) & joined, label[to], ends)
+        bad.extend(int(i) for i in agents[(ends[0] == 0) | (ends[0] != ends[1])])
     return np.array(sorted(bad), dtype=np.int_)

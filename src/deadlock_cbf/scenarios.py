@@ -201,10 +201,27 @@ class Scenario:
         except ValueError as exc:
             raise ScenarioError(f"{self.name}: params: {exc}") from None
         self._check_overlap(self.starts, "start")  # raises
-        found = self._check_overlap(self.goals, "goal")
+        found = self._check_overlap(self.goals, "goal") or self._check_reachable()
         if found:
             warnings.warn(f"{self.name}: {found}, so not every agent can arrive (the run stays safe)",
                           ImpossibleTaskWarning, stacklevel=3)
+
+    def _check_reachable(self) -> str:
+        """A 2-D agent whose goal the static obstacles seal off from its start (every way narrower than its disc,
+        :mod:`deadlock_cbf.reachability`), returned as text; "" if none (or the map is too large to check)."""
+        if self.starts.shape[1] != 2 or len(self.obstacles_r) == 0:
+            return ""
+        from .reachability import unreachable_goals
+
+        margin = float(self.params.get("margin", 0.0) or 0.0)
+        bad = unreachable_goals(self.starts, self.goals, self.control_radii + margin, self.obstacles_x,
+                                self.obstacles_r)
+        if bad is None or len(bad) == 0:
+            return ""
+        i = int(bad[0])
+        return (f"the obstacles seal agent {i}'s goal {self.goals[i].tolist()} off from its start — every way in is "
+                f"narrower than its disc of radius {self.control_radii[i] + margin:g} ({len(bad)} "
+                f"agent{'s' if len(bad) > 1 else ''} in all; move the goal or widen a gap)")
 
     def _check_overlap(self, points: Array, where: str) -> str:
         """Overlapping discs at ``points`` (starts: an error; goals: returned), found by the grid search: O(N·k)
