@@ -7,8 +7,10 @@ whatever its liveness; a scenario generator must not draw such an instance (an o
 agent's goal behind a post, 1.0 from a wall's end and 1.8 from the next post, and the run counted as a deadlock).
 
 The space is a grid of cells of ``cell``·r (8-connected), free where the centre clears every obstacle by
-(1 + margin)·r: a gap only a few per cent wider than the agent counts as closed, so "reachable" means reachable with
-that margin.  2-D; other agents are not obstacles here.  Lengths in the scenario's unit, agent axis first.
+(1 + margin + cell)·r — the cell's slack so that the band where two obstacles' reaches overlap, however thin, always
+holds a cell centre: a gap narrower than 2r never counts as open, one wider than 2(1 + margin + cell)·r (2.14 r)
+always does, and "reachable" means reachable with that margin.  2-D; other agents are not obstacles here.  Lengths
+in the scenario's unit, agent axis first.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ __all__ = ["unreachable_goals", "MARGIN", "CELL", "MAX_CELLS"]
 
 Array = NDArray[np.float64]
 
-MARGIN = 0.02  #: a gap must be 2(1 + MARGIN)·r wide to count as open
+MARGIN = 0.02  #: a gap must be 2(1 + MARGIN + CELL)·r wide to count as open for sure
 CELL = 0.05  #: grid cell [radii]
 MAX_CELLS = 4e6  #: the largest grid checked (a few MB, tens of ms)
 _PAD = 3.0  #: the grid reaches this many radii beyond every start, goal and obstacle (the open space round them)
@@ -48,8 +50,9 @@ def unreachable_goals(starts: Array, goals: Array, radii: Array, obstacles_x: Ar
     Args:
         starts, goals: (N, 2) [length].  radii: (N,) agent radii [length].
         obstacles_x: (M, 2) obstacle centres, obstacles_r: (M,) their radii [length]; None or empty: none.
-        margin: the gap an agent passes is at least 2(1 + margin) r wide.  cell: the grid cell [radii].
-        max_cells: the largest grid checked; a map larger than that many cells of the smallest radius is not
+        margin: the gap an agent passes is at least 2(1 + margin) r wide, and up to a cell more (module docstring).
+        cell: the grid cell [radii].
+        max_cells: the largest grid checked; where a map holds more cells of some agent's radius, nothing is
             checked (None is returned).
 
     Returns an empty array when every goal is reachable.  A start or goal closer than r to an obstacle surface
@@ -73,7 +76,8 @@ def unreachable_goals(starts: Array, goals: Array, radii: Array, obstacles_x: Ar
         if np.prod((hi - lo) / step) > max_cells:
             return None
         axes = [lo[k] + step * np.arange(int(np.ceil((hi[k] - lo[k]) / step)) + 1) for k in range(2)]
-        label = _free_labels(axes, lo, step, ox, orad + (1.0 + margin) * r)
+        # a cell's slack on the reach: a blocked band thinner than the cells' spacing could fall between centres
+        label = _free_labels(axes, lo, step, ox, orad + (1.0 + margin + cell) * r)
         cells = np.clip(np.round((np.stack([starts[agents], goals[agents]]) - lo) / step).astype(int), 0,
                         np.array(label.shape) - 1)  # (2, n, 2): the cells of the starts and of the goals
         ends = label[cells[..., 0], cells[..., 1]]
