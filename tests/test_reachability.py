@@ -24,15 +24,17 @@ def _ring(centre, radius, post, gap_widths, turn):
     return centre + radius * np.stack([np.cos(at), np.sin(at)], axis=1), angles.sum()
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(scale=st.floats(0.2, 5.0), turn=st.floats(0, 2 * np.pi), cx=st.floats(-50, 50), cy=st.floats(-50, 50),
-       wide=st.booleans(), k=st.integers(0, 7))
-def test_a_goal_in_a_ring_of_posts_is_reachable_exactly_when_one_gap_fits_the_agent(scale, turn, cx, cy, wide, k):
+       wide=st.booleans(), k=st.integers(0, 7), odd=st.floats(0.0, 1.0))
+def test_a_goal_in_a_ring_of_posts_is_reachable_exactly_when_one_gap_fits_the_agent(scale, turn, cx, cy, wide, k,
+                                                                                     odd):
     r, post = 1.0 * scale, 0.7 * scale
     count = 8
-    # every gap 1.6 r (< 2r) except gap k: 2.4 r (open) or 1.9 r (closed, just)
+    # every gap 1.6 r (< 2r) except gap k: open (2.25–2.5 r: above 2(1 + MARGIN + CELL) r and a row of cells more)
+    # or closed however little (1.9–1.999 r: the band where the posts' reaches overlap is then thinner than a cell)
     widths = np.full(count, 1.6 * r)
-    widths[k] = (2.4 if wide else 1.9) * r
+    widths[k] = (2.25 + 0.25 * odd if wide else 1.999 - 0.099 * odd) * r
     # the ring's radius so that the chords close it: solve Σ 2 asin(chord/2R) = 2π by bisection
     lo, hi = max(widths + 2 * post) / 2 + 1e-9, 100.0 * scale
     for _ in range(200):

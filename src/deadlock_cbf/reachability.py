@@ -8,9 +8,9 @@ agent's goal behind a post, 1.0 from a wall's end and 1.8 from the next post, an
 
 The space is a grid of cells of ``cell``·r (8-connected), free where the centre clears every obstacle by
 (1 + margin + cell)·r — the cell's slack so that the band where two obstacles' reaches overlap, however thin, always
-holds a cell centre: a gap narrower than 2r never counts as open, one wider than 2(1 + margin + cell)·r (2.14 r)
-always does, and "reachable" means reachable with that margin.  2-D; other agents are not obstacles here.  Lengths
-in the scenario's unit, agent axis first.
+holds a cell centre: a gap narrower than 2r never counts as open, one wider than 2(1 + margin + cell)·r + √2 cell·r
+(2.21 r; the free band then holds a chain of cells) always does, and "reachable" means reachable with that
+margin.  2-D; other agents are not obstacles here.  Lengths in the scenario's unit, agent axis first.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ __all__ = ["unreachable_goals", "MARGIN", "CELL", "MAX_CELLS"]
 
 Array = NDArray[np.float64]
 
-MARGIN = 0.02  #: a gap must be 2(1 + MARGIN + CELL)·r wide to count as open for sure
+MARGIN = 0.02  #: a gap of 2(1 + MARGIN + CELL)·r + √2·CELL·r (2.21 r) counts as open for sure
 CELL = 0.05  #: grid cell [radii]
 MAX_CELLS = 4e6  #: the largest grid checked (a few MB, tens of ms)
 _PAD = 3.0  #: the grid reaches this many radii beyond every start, goal and obstacle (the open space round them)
