@@ -74,7 +74,7 @@ def test_sweep_schema_has_the_parsers_keys_and_validates_the_shipped_sweeps():
     validator = jsonschema.Draft202012Validator(SWEEP_SCHEMA)
     for path in (ROOT / "examples" / "sweep.yaml", ROOT / "benchmarks" / "evidence.yaml",
                  ROOT / "benchmarks" / "unseen.yaml", ROOT / "benchmarks" / "campaign.yaml",
-                 ROOT / "docs" / "results" / "reproduce" / "fig4.sweep.yaml"):
+                 ROOT / "benchmarks" / "screen.yaml", ROOT / "docs" / "results" / "reproduce" / "fig4.sweep.yaml"):
         validator.validate(yaml.safe_load(path.read_text()))
 
 
