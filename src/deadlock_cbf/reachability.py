@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-__all__ = ["unreachable_goals", "MARGIN", "CELL", "MAX_CELLS"]
+__all__ = ["unreachable_goals", "blocked_cells", "MARGIN", "CELL", "MAX_CELLS"]
 
 Array = NDArray[np.float64]
 
@@ -29,17 +29,26 @@ MAX_CELLS = 4e6  #: the largest grid checked (a few MB, tens of ms)
 _PAD = 3.0  #: the grid reaches this many radii beyond every start, goal and obstacle (the open space round them)
 
 
+def blocked_cells(axes: list[Array], lo: Array, step: float, centres: Array, reach: Array) -> NDArray[np.bool_]:
+    """The cells (a grid of d axes of cell centres ``axes``, the first at ``lo``, side ``step``) whose centre is
+    closer than ``reach`` (M,) to one of the ``centres`` (M, d) — only the cells within each one's bounding box are
+    visited (also the routing grid's, :mod:`deadlock_cbf.routing`)."""
+    shape = tuple(len(a) for a in axes)
+    blocked = np.zeros(shape, dtype=bool)
+    for c, rc in zip(centres, reach):
+        first = np.maximum(np.floor((c - rc - lo) / step).astype(int), 0)
+        last = np.minimum(np.ceil((c + rc - lo) / step).astype(int) + 1, shape)
+        if np.any(last <= first):
+            continue
+        box = np.meshgrid(*(axes[k][first[k]:last[k]] - c[k] for k in range(len(axes))), indexing="ij")
+        blocked[tuple(slice(a, b) for a, b in zip(first, last))] |= sum(v**2 for v in box) < rc * rc
+    return blocked
+
+
 def _free_labels(axes: list[Array], lo: Array, step: float, ox: Array, reach: Array) -> NDArray[np.int32]:
     """Connected components (8-connected, so that the free cells in the cusp where two obstacles' reaches meet do
-    not form islands of their own; 0: blocked) of the grid cells whose centre is at least ``reach`` (M,)
-    from every obstacle centre (M, 2); the grid: cell centres ``axes`` from ``lo``, side ``step``."""
-    blocked = np.zeros((len(axes[0]), len(axes[1])), dtype=bool)
-    for c, rc in zip(ox, reach):  # only the cells within reach of each centre
-        first = np.maximum(np.floor((c - rc - lo) / step).astype(int), 0)
-        last = np.minimum(np.ceil((c + rc - lo) / step).astype(int) + 1, blocked.shape)
-        dx, dy = axes[0][first[0]:last[0], None] - c[0], axes[1][None, first[1]:last[1]] - c[1]
-        blocked[first[0]:last[0], first[1]:last[1]] |= dx * dx + dy * dy < rc * rc
-    return ndimage.label(~blocked, structure=np.ones((3, 3), dtype=bool))[0]
+    not form islands of their own; 0: blocked) of the cells :func:`blocked_cells` leaves free."""
+    return ndimage.label(~blocked_cells(axes, lo, step, ox, reach), structure=np.ones((3, 3), dtype=bool))[0]
 
 
 def unreachable_goals(starts: Array, goals: Array, radii: Array, obstacles_x: Array | None,

@@ -48,6 +48,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
+from .reachability import blocked_cells
 
 __all__ = ["Router", "segment_clearance", "walls", "closed_map"]
 
@@ -110,14 +111,7 @@ class _Field:
         self.shape = tuple(int(v) for v in np.maximum(np.ceil((hi - lo) / self.cell), 2))
         self.lo = lo + 0.5 * self.cell  # the first cell's centre
         axes = [self.lo[k] + self.cell * np.arange(self.shape[k]) for k in range(d)]
-        blocked = np.zeros(self.shape, dtype=bool)
-        for c, r in zip(ox, orad + GRID_CLEARANCE * radius):  # the cells within ρ_g r of each obstacle
-            first = np.maximum(np.floor((c - r - self.lo) / self.cell).astype(int), 0)
-            last = np.minimum(np.ceil((c + r - self.lo) / self.cell).astype(int) + 1, self.shape)
-            if np.any(last <= first):
-                continue
-            box = np.meshgrid(*(axes[k][first[k]:last[k]] - c[k] for k in range(d)), indexing="ij")
-            blocked[tuple(slice(a, b) for a, b in zip(first, last))] |= sum(v**2 for v in box) < r * r
+        blocked = blocked_cells(axes, self.lo, self.cell, ox, orad + GRID_CLEARANCE * radius)  # within ρ_g r
         centres = np.meshgrid(*axes, indexing="ij")
         self.value = np.empty((len(goals), *self.shape))
         self.grad = np.empty((len(goals), *self.shape, d))
