@@ -3,7 +3,7 @@
 # (31-50) that neither the suite (1-5), the tuning (11-14) nor the unseen sweep (21-30) run, and that no parameter
 # was chosen on — success rates with four times the suite's sample, ORCA (the `orca` method, extra `peers`) beside.
 # Run by: python benchmarks/evidence.py --sweep benchmarks/campaign.yaml --out docs/evidence/campaign
-#             --work out/campaign-sweep --jobs 2        (800 runs, 11 min on 2 cores; resumable)
+#             --work out/campaign-sweep --jobs 2        (800 runs, 24 min on 2 cores; resumable)
 name: campaign
 runs:
   - &classes

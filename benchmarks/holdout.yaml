@@ -1,4 +1,4 @@
-# The hold-out set: instances 51-90 of the 14 classes of the tuning set (docs/liveness.md), 1 680 runs, ~6 min on 2 cores:
+# The hold-out set: instances 51-90 of the 14 classes of the tuning set (docs/liveness.md), 1 680 runs, ~19 min on 2 cores:
 #   python benchmarks/evidence.py --sweep benchmarks/holdout.yaml --out docs/evidence/holdout --work out/holdout-sweep
 name: holdout — instances 51–90 of the 14 tuning classes, which nothing was chosen on (docs/liveness.md)
 runs:

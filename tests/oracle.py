@@ -18,7 +18,7 @@ from deadlock_cbf.params import Params
 from deadlock_cbf.qp import QPBatch, RowLayout
 from deadlock_cbf.rotation import hat, o_operator, rot2
 
-ROOM = 1.5  #: how far [radii] an agent at its goal moves it for waiting neighbours (formulations.give_way.ROOM)
+ROOM = 2.0  #: how far [radii] an agent at its goal moves it for waiting neighbours (formulations.give_way.ROOM)
 #: the common order of the yield rule, π(x) = cᵀx (give_way.PRIORITY), and its sharpness (give_way.YIELD)
 PRIORITY = {2: np.array([0.6, 0.8]), 3: np.array([0.48, 0.64, 0.6])}
 YIELD = 4.0

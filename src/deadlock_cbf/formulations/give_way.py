@@ -39,8 +39,10 @@ PRIORITY = np.array([[0.6, 0.8, 0.0], [0.48, 0.64, 0.6]])
 #: sharpness of the yield rule: Y = (waiting_i · max_{j ahead} w_ij waiting_j)^YIELD — only a frozen pair in
 #: contact yields fully
 YIELD = 4.0
-#: how far [radii] an agent at its goal moves the goal it steers to, away from waiting neighbours (make room)
-ROOM = 1.5
+#: how far [radii] an agent at its goal moves the goal it steers to, away from waiting neighbours (make room),
+#: and how far behind itself a yielding agent steers (yield) — one diameter of an equal neighbour; 1.5 before
+#: (chosen on the screening instances 201–235: docs/formulation.md, *Defaults and tuning rule*)
+ROOM = 2.0
 
 
 @njit(cache=True, inline="always")
