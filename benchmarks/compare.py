@@ -1,0 +1,125 @@
+"""Compare two runs of the same instances, instance by instance — how a variant is screened (docs/liveness.md).
+
+    python benchmarks/compare.py BEFORE AFTER [--flips] [--methods adaptive deadlock-resolution]
+
+BEFORE and AFTER are each a sweep folder (its ``results.csv``, from ``deadlock-cbf sweep``) or an evidence file
+(``evidence.json``, from ``benchmarks/evidence.py``). Runs are matched by (class label, method, seed); for each class
+and method the table gives the runs with every agent home before → after, and over the runs home in both, the
+slowest agent's time after / before per instance: median, geometric mean, quartiles. The instances of a chaotic
+class move by ±30 % between neighbouring parameter values (docs/liveness.md), so a variant is judged on these
+per-instance ratios over many instances, not on one class's median time. ``--flips`` lists every run whose
+outcome changed. ORCA's rows are left out; a formulation or parameter variant other than the default
+``roundabout`` is named beside its method.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+Key = tuple[str, str, int]  # (class label, method, seed)
+
+
+def load_runs(path: str | Path) -> dict[Key, float | None]:
+    """{(label, method, seed): the slowest agent's time to goal [s], None where not every agent got home}."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "results.csv"
+    if not p.is_file():
+        raise SystemExit(f"compare: no results at {path!r}: give a sweep folder with results.csv or an evidence.json")
+    runs: dict[Key, float | None] = {}
+    if p.suffix == ".json":
+        for r in json.loads(p.read_text())["rows"]:
+            if r["method"] != "orca":
+                key = (r["label"], _method(r["method"], r.get("formulation", "roundabout")), int(r["seed"] or 0))
+                runs[key] = float(r["time"]) if r["reached"] else None
+        return runs
+    with p.open(newline="") as fh:
+        for r in csv.DictReader(fh):
+            home = r["reached"] == "True"
+            key = (r["label"], _method(r["method"], r["variant"]), int(r["seed"] or 0))
+            runs[key] = float(r["time_s"]) if home else None
+    return runs
+
+
+def _method(method: str, variant: str) -> str:
+    """The method's name, with its formulation or parameter variant where that is not the default roundabout."""
+    return method if variant == "roundabout" else f"{method} ({variant})"
+
+
+def compare(before: dict[Key, float | None], after: dict[Key, float | None],
+            methods: list[str] | None = None) -> list[dict]:
+    """One row per (label, method) over the runs in both: n, home before, home after, and the per-instance time
+    ratios after / before over the runs home in both (median, geometric mean, q25, q75; NaN where none)."""
+    groups: dict[tuple[str, str], list[Key]] = defaultdict(list)
+    for k in before.keys() & after.keys():
+        if methods is None or k[1] in methods:
+            groups[k[:2]].append(k)
+    rows = []
+    for (label, method), keys in sorted(groups.items()):
+        ratios = np.array([after[k] / before[k] for k in keys if before[k] and after[k]])  # type: ignore[operator]
+        stats = (np.median(ratios), np.exp(np.mean(np.log(ratios))), *np.quantile(ratios, [0.25, 0.75])) \
+            if ratios.size else (np.nan,) * 4
+        rows.append({"label": label, "method": method, "n": len(keys),
+                     "home_before": sum(before[k] is not None for k in keys),
+                     "home_after": sum(after[k] is not None for k in keys),
+                     "both": int(ratios.size), "median": stats[0], "geomean": stats[1], "q25": stats[2],
+                     "q75": stats[3]})
+    return rows
+
+
+def flips(before: dict[Key, float | None], after: dict[Key, float | None]) -> list[tuple[Key, float | None,
+                                                                                     float | None]]:
+    """The runs in both whose outcome changed: (key, time before, time after), sorted."""
+    return sorted((k, before[k], after[k]) for k in before.keys() & after.keys()
+                  if (before[k] is None) != (after[k] is None))
+
+
+def report(rows: list[dict]) -> list[str]:
+    """The comparison as Markdown lines, with the totals per method."""
+    lines = ["| class | method | home before → after | per-instance time ratio: median | geometric mean | q25–q75 |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['label']} | {r['method']} | {r['home_before']} → {r['home_after']} of {r['n']} | "
+                     f"{r['median']:.3f} | {r['geomean']:.3f} | {r['q25']:.2f}–{r['q75']:.2f} |")
+    totals: dict[str, list[int]] = defaultdict(lambda: [0, 0, 0])
+    for r in rows:
+        t = totals[r["method"]]
+        t[0], t[1], t[2] = t[0] + r["home_before"], t[1] + r["home_after"], t[2] + r["n"]
+    lines.append("")
+    lines += [f"{m}: {b} → {a} of {n} runs with every agent home" for m, (b, a, n) in sorted(totals.items())]
+    return lines
+
+
+def _time(t: float | None) -> str:
+    return "–" if t is None else f"{t:.1f} s"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("before", help="a sweep folder (results.csv) or an evidence.json")
+    ap.add_argument("after", help="the same instances, run with the variant")
+    ap.add_argument("--methods", nargs="+", help="only these methods (default: every method in both)")
+    ap.add_argument("--flips", action="store_true", help="also list every run whose outcome changed")
+    args = ap.parse_args(argv)
+    before, after = load_runs(args.before), load_runs(args.after)
+    rows = compare(before, after, args.methods)
+    if not rows:
+        raise SystemExit(f"compare: {args.before!r} and {args.after!r} share no run (class label, method, seed)")
+    lines = report(rows)
+    if args.flips:
+        lines += ["", "Outcome changed (time before → after, – not home):"]
+        lines += [f"- {k[0]}, {k[1]}, seed {k[2]}: {_time(b)} → {_time(a)}" for k, b, a in flips(before, after)
+                  if args.methods is None or k[1] in args.methods]
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

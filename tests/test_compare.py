@@ -1,0 +1,84 @@
+"""``benchmarks/compare.py``: two runs of the same instances compared instance by instance (docs/liveness.md)."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "compare.py"
+spec = importlib.util.spec_from_file_location("compare", SCRIPT)
+compare = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+spec.loader.exec_module(compare)  # type: ignore[union-attr]
+
+FIELDS = ["label", "method", "variant", "seed", "reached", "time_s"]
+
+
+def _sweep(folder: Path, runs: list[tuple[str, str, str, int, float | None]]) -> Path:
+    """A sweep folder whose results.csv holds ``runs`` (label, method, variant, seed, time or None: not home)."""
+    folder.mkdir()
+    with (folder / "results.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, FIELDS)
+        w.writeheader()
+        for label, method, variant, seed, t in runs:
+            w.writerow({"label": label, "method": method, "variant": variant, "seed": seed,
+                        "reached": t is not None, "time_s": "" if t is None else t})
+    return folder
+
+
+def test_per_instance_ratios_home_counts_and_flips(tmp_path):
+    """Runs are matched by (label, method, seed); the ratios are over the runs home in both; a run in one file only
+    is left out; a changed outcome is a flip; a parameter variant is named beside its method."""
+    rng = np.random.default_rng(7)
+    t0 = rng.uniform(10.0, 40.0, 6)
+    k = rng.uniform(0.7, 1.4, 6)
+    before = [("gap N=6", "adaptive", "roundabout", s, float(t)) for s, t in zip(range(201, 207), t0)]
+    after = [("gap N=6", "adaptive", "roundabout", s, float(t * f)) for s, t, f in zip(range(201, 207), t0, k)]
+    before[0] = before[0][:4] + (None,)  # 201: gained
+    after[1] = after[1][:4] + (None,)  # 202: lost
+    after.append(("gap N=6", "adaptive", "roundabout", 299, 5.0))  # in one file only
+    before.append(("gap N=6", "adaptive", "roundabout alpha=2.5", 201, 20.0))
+    after.append(("gap N=6", "adaptive", "roundabout alpha=2.5", 201, 30.0))
+    a = compare.load_runs(_sweep(tmp_path / "a", before))
+    b = compare.load_runs(_sweep(tmp_path / "b", after))
+    rows = {r["method"]: r for r in compare.compare(a, b)}
+    r = rows["adaptive"]
+    assert (r["n"], r["home_before"], r["home_after"], r["both"]) == (6, 5, 5, 4)
+    assert r["median"] == pytest.approx(np.median(k[2:]))
+    assert r["geomean"] == pytest.approx(np.exp(np.mean(np.log(k[2:]))))
+    assert rows["adaptive (roundabout alpha=2.5)"]["median"] == pytest.approx(1.5)
+    assert [(key[2], tb is None, ta is None) for key, tb, ta in compare.flips(a, b)] == [(201, True, False),
+                                                                                       (202, False, True)]
+    assert compare.compare(a, b, methods=["deadlock-resolution"]) == []
+
+
+def test_an_evidence_file_against_a_sweep_folder_from_the_command_line(tmp_path):
+    """An evidence.json (ORCA's rows left out) compares with a sweep folder; the report gives the totals."""
+    rows = [{"label": "dense N=20", "formulation": "roundabout", "method": m, "seed": 3, "reached": True, "time": t}
+            for m, t in [("adaptive", 20.0), ("orca", 10.0)]]
+    (tmp_path / "evidence.json").write_text(json.dumps({"rows": rows}))
+    _sweep(tmp_path / "new", [("dense N=20", "adaptive", "roundabout", 3, 25.0)])
+    done = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "evidence.json"), str(tmp_path / "new"),
+                           "--flips"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "| dense N=20 | adaptive | 1 → 1 of 1 | 1.250 | 1.250 |" in done.stdout
+    assert "adaptive: 1 → 1 of 1 runs with every agent home" in done.stdout
+    assert "orca" not in done.stdout
+
+
+def test_bad_paths_and_disjoint_runs_are_one_line_errors(tmp_path):
+    """A path without results, or two runs that share no instance, stop with a message naming them."""
+    missing = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "nowhere"), str(tmp_path)],
+                             capture_output=True, text=True, timeout=120)
+    assert missing.returncode != 0 and "no results at" in missing.stderr and "nowhere" in missing.stderr
+    _sweep(tmp_path / "a", [("gap N=2", "adaptive", "roundabout", 1, 10.0)])
+    _sweep(tmp_path / "b", [("gap N=2", "adaptive", "roundabout", 2, 10.0)])
+    disjoint = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "a"), str(tmp_path / "b")],
+                              capture_output=True, text=True, timeout=120)
+    assert disjoint.returncode != 0 and "share no run" in disjoint.stderr
