@@ -34,17 +34,20 @@ def load_runs(path: str | Path) -> dict[Key, float | None]:
     if not p.is_file():
         raise SystemExit(f"compare: no results at {path!r}: give a sweep folder with results.csv or an evidence.json")
     runs: dict[Key, float | None] = {}
-    if p.suffix == ".json":
-        for r in json.loads(p.read_text())["rows"]:
-            if r["method"] != "orca":
-                key = (r["label"], _method(r["method"], r.get("formulation", "roundabout")), int(r["seed"] or 0))
-                runs[key] = float(r["time"]) if r["reached"] else None
-        return runs
-    with p.open(newline="") as fh:
-        for r in csv.DictReader(fh):
-            home = r["reached"] == "True"
-            key = (r["label"], _method(r["method"], r["variant"]), int(r["seed"] or 0))
-            runs[key] = float(r["time_s"]) if home else None
+    try:
+        if p.suffix == ".json":
+            for r in json.loads(p.read_text())["rows"]:
+                if r["method"] != "orca":
+                    key = (r["label"], _method(r["method"], r.get("formulation", "roundabout")), int(r["seed"] or 0))
+                    runs[key] = float(r["time"]) if r["reached"] else None
+            return runs
+        with p.open(newline="") as fh:
+            for r in csv.DictReader(fh):
+                key = (r["label"], _method(r["method"], r["variant"]), int(r["seed"] or 0))
+                runs[key] = float(r["time_s"]) if r["reached"] == "True" else None
+    except (KeyError, TypeError, ValueError) as e:  # a file of another shape: say which, not a traceback
+        raise SystemExit(f"compare: {str(p)!r} is not a sweep's results.csv or an evidence.json ({type(e).__name__}: "
+                         f"{e}): give the files deadlock-cbf sweep or benchmarks/evidence.py wrote") from None
     return runs
 
 
@@ -63,7 +66,7 @@ def compare(before: dict[Key, float | None], after: dict[Key, float | None],
             groups[k[:2]].append(k)
     rows = []
     for (label, method), keys in sorted(groups.items()):
-        ratios = np.array([after[k] / before[k] for k in keys if before[k] and after[k]])  # type: ignore[operator]
+        ratios = np.array([a / b for a, b in ((after[k], before[k]) for k in keys) if a is not None and b is not None])
         stats = (np.median(ratios), np.exp(np.mean(np.log(ratios))), *np.quantile(ratios, [0.25, 0.75])) \
             if ratios.size else (np.nan,) * 4
         rows.append({"label": label, "method": method, "n": len(keys),
@@ -74,11 +77,11 @@ def compare(before: dict[Key, float | None], after: dict[Key, float | None],
     return rows
 
 
-def flips(before: dict[Key, float | None], after: dict[Key, float | None]) -> list[tuple[Key, float | None,
-                                                                                     float | None]]:
-    """The runs in both whose outcome changed: (key, time before, time after), sorted."""
+def flips(before: dict[Key, float | None], after: dict[Key, float | None],
+          methods: list[str] | None = None) -> list[tuple[Key, float | None, float | None]]:
+    """The runs in both (of ``methods``, default all) whose outcome changed: (key, time before, time after), sorted."""
     return sorted((k, before[k], after[k]) for k in before.keys() & after.keys()
-                  if (before[k] is None) != (after[k] is None))
+                  if (before[k] is None) != (after[k] is None) and (methods is None or k[1] in methods))
 
 
 def report(rows: list[dict]) -> list[str]:
@@ -115,8 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     lines = report(rows)
     if args.flips:
         lines += ["", "Outcome changed (time before → after, – not home):"]
-        lines += [f"- {k[0]}, {k[1]}, seed {k[2]}: {_time(b)} → {_time(a)}" for k, b, a in flips(before, after)
-                  if args.methods is None or k[1] in args.methods]
+        lines += [f"- {k[0]}, {k[1]}, seed {k[2]}: {_time(b)} → {_time(a)}"
+                  for k, b, a in flips(before, after, args.methods)]
     print("\n".join(lines))
     return 0
 

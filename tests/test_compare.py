@@ -56,6 +56,7 @@ def test_per_instance_ratios_home_counts_and_flips(tmp_path):
     assert [(key[2], tb is None, ta is None) for key, tb, ta in compare.flips(a, b)] == [(201, True, False),
                                                                                        (202, False, True)]
     assert compare.compare(a, b, methods=["deadlock-resolution"]) == []
+    assert compare.flips(a, b, methods=["deadlock-resolution"]) == []
 
 
 def test_an_evidence_file_against_a_sweep_folder_from_the_command_line(tmp_path):
@@ -73,7 +74,8 @@ def test_an_evidence_file_against_a_sweep_folder_from_the_command_line(tmp_path)
 
 
 def test_bad_paths_and_disjoint_runs_are_one_line_errors(tmp_path):
-    """A path without results, or two runs that share no instance, stop with a message naming them."""
+    """A path without results, two runs that share no instance, or a file of another shape stop with a message
+    naming them."""
     missing = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "nowhere"), str(tmp_path)],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode != 0 and "no results at" in missing.stderr and "nowhere" in missing.stderr
@@ -82,3 +84,8 @@ def test_bad_paths_and_disjoint_runs_are_one_line_errors(tmp_path):
     disjoint = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "a"), str(tmp_path / "b")],
                               capture_output=True, text=True, timeout=120)
     assert disjoint.returncode != 0 and "share no run" in disjoint.stderr
+    (tmp_path / "other.csv").write_text("a,b\n1,2\n")
+    other = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "other.csv"), str(tmp_path / "b")],
+                           capture_output=True, text=True, timeout=120)
+    assert other.returncode != 0 and "other.csv" in other.stderr and "is not a sweep's results.csv" in other.stderr
+    assert "Traceback" not in other.stderr
