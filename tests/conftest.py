@@ -65,10 +65,27 @@ def random_params(rng: np.random.Generator, formulation: str, **fixed):
                   k_theta=rng.uniform(3.5, 6), kappa_theta=rng.uniform(6.5, 15), goal_gate=rng.uniform(1, 3),
                   wait_gate=rng.uniform(1.1, 2.9), activation_range=rng.uniform(2, 4),
                   speed_factor=rng.uniform(0.8, 1.5), escape_angle=rng.uniform(2.0, 3.0),
-                  stall_speed=rng.uniform(0.05, 0.2), risk_tau=rng.uniform(0.2, 0.9), alpha_robot=rng.uniform(0.3, 0.9))
+                  stall_speed=rng.uniform(0.05, 0.2), risk_tau=rng.uniform(0.2, 0.9), alpha_robot=rng.uniform(0.3, 0.9),
+                  wait_pace=rng.uniform(0.6, 2.4))
         base = preset("roundabout")
     ch.update(fixed)
     return Params.from_mapping(ch, base=base)
+
+
+def observed(x, goal, radius, u, obstacle_x=None, obstacle_radius=None, obstacle_u=None):
+    """The observations of agents at ``x`` (N, d) with goals, radii (N,) and broadcast velocities ``u`` (N, d),
+    each sensing every other agent and every obstacle given (no broadcasts)."""
+    from deadlock_cbf.sensing import gather, sensed
+
+    x = np.asarray(x, dtype=float)
+    Q = np.stack([np.eye(x.shape[1])] * len(x))
+    nb, ob = sensed(x, radius, None, obstacle_x, obstacle_radius)
+    return gather(x, goal, radius, Q, u, nb, ob, obstacle_x, obstacle_radius, obstacle_u=obstacle_u)
+
+
+def waits(ctl, x, goal, radius, u, obstacle_x=None, obstacle_radius=None, obstacle_u=None):
+    """What the agents of :func:`observed` broadcast as ``waiting`` (N,) (None: not a signal of the formulation)."""
+    return ctl.waiting(observed(x, goal, radius, u, obstacle_x, obstacle_radius, obstacle_u))
 
 
 def drive_agents(sc, ctl, steps: int, atol: float, reference, check=None):

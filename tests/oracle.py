@@ -195,13 +195,32 @@ def roundabout_risk(p, obs):
     return term.max(axis=1, initial=-np.inf), h / rs2, h, gh
 
 
-def waiting(p: Params, x, goal, radius, u):
-    """exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_w r_i)²)), e_i the unit goal direction."""
+def waiting(p: Params, x, goal, radius, u, pace=None):
+    """exp(−(max(ū_iᵀe_i, 0)/(ν γ ρ_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_w r_i)²)), e_i the unit goal direction,
+    ρ_i = ``pace`` (N,) (r_i if None: progress against the stall speed)."""
     e = goal - x
     dist = np.linalg.norm(e, axis=1)
     toward = np.where(dist > 0, np.einsum("nd,nd->n", u, e) / np.where(dist > 0, dist, 1.0), 0.0)
     gate = 1.0 - np.exp(-dist ** 2 / (p.wait_gate * radius) ** 2)
-    return np.exp(-((np.maximum(toward, 0.0) / (p.stall_speed * p.gamma * radius)) ** 2)) * gate
+    scale = radius if pace is None else pace
+    return np.exp(-((np.maximum(toward, 0.0) / (p.stall_speed * p.gamma * scale)) ** 2)) * gate
+
+
+def confined(obs):
+    """(N,) the surface of a sensed obstacle at rest lies within 5 r_i of agent i's."""
+    gap = np.linalg.norm(obs.other_x - obs.x[:, None, :], axis=2) - obs.other_radius - obs.radius[:, None]
+    rest = np.all(others_u(obs) == 0.0, axis=2)  # movers and pressed neighbours do not confine
+    return np.any(obs.mask & obs.other_static & rest & (gap < 5.0 * obs.radius[:, None]), axis=1)
+
+
+def broadcast_waiting(p: Params, obs):
+    """(N,) what each agent broadcasts: ``waiting`` with ρ_i = max(r_i, κ_p min(‖x_i − g_i‖, 2u_max/γ)) in the
+    open, r_i where confined."""
+    reach = np.linalg.norm(obs.x - obs.goal, axis=1)
+    if p.u_max is not None:
+        reach = np.minimum(reach, 2.0 * p.u_max / p.gamma)
+    pace = np.where(confined(obs), obs.radius, np.maximum(obs.radius, p.wait_pace * reach))
+    return waiting(p, obs.x, obs.goal, obs.radius, obs.u_last, pace)
 
 
 def roundabout_lead(p: Params, obs, w, stall, w_agents):
@@ -236,13 +255,10 @@ def roundabout_keep_right(p: Params, obs, w, goal):
     eg = obs.goal - obs.x
     dist = np.linalg.norm(eg, axis=1)
     e = eg / np.where(dist > 0, dist, 1.0)[:, None]
-    gap = np.linalg.norm(obs.other_x - obs.x[:, None, :], axis=2) - obs.other_radius - obs.radius[:, None]
-    rest = np.all(others_u(obs) == 0.0, axis=2)  # movers and pressed neighbours do not confine
-    confined = np.any(obs.mask & obs.other_static & rest & (gap < 5.0 * obs.radius[:, None]), axis=1)
     ahead = obs.mask & ~obs.other_static & (np.einsum("nkd,nd->nk", obs.other_x - obs.x[:, None, :], e) > 0)
     speed = -np.einsum("nkd,nd->nk", others_u(obs), e) / (0.5 * p.gamma * np.where(ahead, obs.other_radius, 1.0))
     wl = w ** (1.0 / p.activation_range)
-    phi = 0.3 * confined * np.where(ahead, wl * np.clip(speed, 0.0, 1.0), 0.0).max(axis=1, initial=0.0)
+    phi = 0.3 * confined(obs) * np.where(ahead, wl * np.clip(speed, 0.0, 1.0), 0.0).max(axis=1, initial=0.0)
     c, s = np.cos(phi), np.sin(phi)
     rel = goal - obs.x
     return obs.x + np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], axis=1)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import drive_agents, random_params
+from conftest import drive_agents, random_params, waits
 from deadlock_cbf import Controller, InvalidInputError, Params, builtin, preset, simulate
 from deadlock_cbf.agent import Agent, Broadcast
 
@@ -84,8 +84,8 @@ def test_waiting_travels_from_one_robot_to_the_next():
     stuck = Agent(ctl, goal=[-20.0, 0.0], radius=1.0)
     home = Agent(ctl, goal=[0.0, 0.0], radius=0.8)
     b = stuck.broadcast([1.85, 0.0])
-    assert b.waiting == pytest.approx(float(ctl.waiting(np.array([[1.85, 0.0]]), np.array([[-20.0, 0.0]]),
-                                                        np.ones(1), np.zeros((1, 2)))[0]), rel=1e-12)
+    assert b.waiting == pytest.approx(float(waits(ctl, np.array([[1.85, 0.0]]), np.array([[-20.0, 0.0]]),
+                                                  np.ones(1), np.zeros((1, 2)))[0]), rel=1e-12)
     assert b.waiting > 0.99 and home.broadcast([0.0, 0.0]).waiting == 0.0
     assert Agent(Controller("adaptive", preset("paper")), goal=[-20.0, 0.0], radius=1.0).broadcast(
         [1.85, 0.0]).waiting == 0.0

@@ -311,13 +311,15 @@ def test_bad_values_in_plain_arrays_are_named_as_before(field, index, value, mes
 
 def test_waiting_names_a_misshaped_input():
     from deadlock_cbf import Controller, InvalidInputError
+    from deadlock_cbf.sensing import observe
 
     ctl = Controller()
     x, r = np.zeros((3, 2)), np.ones(3)
-    with pytest.raises(InvalidInputError, match="goal"):
-        ctl.waiting(x, np.zeros((2, 2)), r, np.zeros((3, 2)))
-    with pytest.raises(InvalidInputError, match="radius"):
-        ctl.waiting(x, x, np.ones(2), np.zeros((3, 2)))
-    with pytest.raises(InvalidInputError, match="u_broadcast"):
-        ctl.waiting(x, x, r, np.full((3, 2), np.nan))
-    assert ctl.waiting(x, x + 5.0, r, np.zeros((3, 2))).shape == (3,)
+    with pytest.raises(InvalidInputError, match="takes an ObservationBatch"):
+        ctl.waiting(x)  # type: ignore[arg-type]
+    obs = observe(x + np.arange(3)[:, None] * 3.0, x + 5.0, r, np.stack([np.eye(2)] * 3), np.zeros((3, 2)))
+    obs.u_last = np.full((3, 2), np.nan)
+    with pytest.raises(InvalidInputError, match="u_last"):
+        ctl.waiting(obs)
+    obs.u_last = np.zeros((3, 2))
+    assert ctl.waiting(obs).shape == (3,)

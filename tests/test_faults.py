@@ -174,12 +174,13 @@ def test_pressed_neighbour_makes_room():
 
 def test_noise_and_intruder_squeeze_stays_safe():
     """The fault campaign's worst cell before the pressed broadcast: circle swap of 8, sensing noise 1 % of r and a
-    robot heading straight to its goal; agent 2 is squeezed between it and agent 1 for ~65 steps (it overlapped
-    the intruder by 0.086 when the fallback relaxed every row alike, agent 1 by 0.047 with firm rows alone).  That
-    squeeze happens with the CBF rate of then, α = 1; with the default α = 3 the trial passes without one."""
+    robot heading straight to its goal; an agent is squeezed between it and a neighbour for ~60 steps (with fault seed
+    4 and the waiting signal of before, agent 2 overlapped the intruder by 0.086 when the fallback relaxed every row
+    alike, agent 1 by 0.047 with firm rows alone; with the pace-read waiting signal that squeeze is on fault seed 2).
+    It happens with the CBF rate of then, α = 1; with the default α = 3 the trial passes without one."""
     from deadlock_cbf import preset
 
-    faults = Faults(sensing_noise=0.02, noncooperative={3: "straight"}, seed=4)
+    faults = Faults(sensing_noise=0.02, noncooperative={3: "straight"}, seed=2)
     for alpha, squeezed in ((1.0, True), (preset("roundabout").alpha, False)):
         traj = simulate(builtin("circle-swap", 8).perturbed(4), Controller("adaptive", preset("roundabout").replace(
             margin=0.04, alpha=alpha)), steps=800, stop_when_settled=True, faults=faults)

@@ -184,7 +184,7 @@ def test_an_agent_at_its_goal_gives_way_to_a_waiting_neighbour(seed, scale, gap)
     factor, and 0's gate reopens to w_01 · s_1 — always-on resolution gets ζ_0 = w_01 · max(gate_0, w_01 s_1) and
     0 turns its goal (ω_0 > 0) and moves it away from 1 (it steps away); without the broadcast 0 holds its place
     (ζ_0 = 0, ω_0 = 0, u_0 = 0)."""
-    from conftest import random_params
+    from conftest import random_params, waits
     from deadlock_cbf.sensing import observe
 
     rng = np.random.default_rng(seed)
@@ -198,7 +198,7 @@ def test_an_agent_at_its_goal_gives_way_to_a_waiting_neighbour(seed, scale, gap)
     g = np.array([x0, x0 - 12.0 * rsum * e])  # 1's goal lies behind 0
     Q, u = np.stack([np.eye(2)] * 2), np.zeros((2, 2))
     ctl = Controller("deadlock-resolution", p)
-    s = ctl.waiting(x, g, r, u)
+    s = waits(ctl, x, g, r, u)
     assert s[0] == 0.0 and s[1] == pytest.approx(1.0, abs=1e-3)
     h = float(np.sum((x[0] - x[1]) ** 2) - rsum ** 2)
     w = np.exp(-max(h / rsum ** 2, 0.0))
@@ -226,7 +226,7 @@ def test_of_two_agents_frozen_face_to_face_the_one_behind_in_the_order_backs_awa
     with the broadcast the agent behind in the common order π(x) = cᵀx backs away from the other (its velocity has
     a component away from it), the one ahead does not; without the broadcast neither backs away, and plain clf-cbf
     ignores the broadcast."""
-    from conftest import random_params
+    from conftest import random_params, waits
     from deadlock_cbf.sensing import observe
     from oracle import PRIORITY
 
@@ -240,7 +240,7 @@ def test_of_two_agents_frozen_face_to_face_the_one_behind_in_the_order_backs_awa
     x = np.array([x0, x0 + e * rsum * (1.0 + gap)])
     g = np.array([x0 + 12.0 * rsum * e, x0 - 11.0 * rsum * e])  # each goal lies behind the other
     Q, u = np.stack([np.eye(d)] * 2), np.zeros((2, d))
-    s = Controller("adaptive", p).waiting(x, g, r, u)
+    s = waits(Controller("adaptive", p), x, g, r, u)
     assert np.all(s > 0.99)
     behind = int(np.argmin(x @ PRIORITY[d]))
     away = (x[behind] - x[1 - behind]) / np.linalg.norm(x[behind] - x[1 - behind])
@@ -267,12 +267,12 @@ def test_a_crowd_settled_at_its_goals_stays_put(seed, n, spacing):
     r = rng.uniform(0.8, 1.0, n)
     x = np.stack([cells % side, cells // side], axis=1) * spacing + rng.uniform(-0.02, 0.02, (n, 2))
     sc = Scenario(name="settled", starts=x, goals=x.copy(), radii=r, steps=60)
-    from conftest import random_params
+    from conftest import random_params, waits
 
     p = random_params(rng, "roundabout", margin=0.0)
     for method in ("adaptive", "deadlock-resolution"):
         ctl = Controller(method, p)
-        assert np.all(ctl.waiting(x, x, r, np.zeros_like(x)) == 0.0)
+        assert np.all(waits(ctl, x, x, r, np.zeros_like(x)) == 0.0)
         traj = simulate(sc, ctl)
         assert np.max(np.abs(traj.x - x[None])) == 0.0
         assert np.all(traj.zeta == 0.0)

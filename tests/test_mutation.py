@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import oracle
-from conftest import random_params, random_world
+from conftest import random_params, random_world, waits
 from deadlock_cbf import METHODS, Controller, Params
 from deadlock_cbf.formulations import COMMON_PARAMETERS, FORMULATIONS
 from deadlock_cbf.rotation import initial_rotation, rot2
@@ -35,7 +35,9 @@ def _world(seed: int, d: int):
     far = np.zeros((2, d))
     far[:, 0] = [60.0, 61.0]
     x, g = np.concatenate([x, far]), np.concatenate([g, far[::-1] + 5.0])
-    r, Q, u = np.concatenate([r, [2.0, 2.0]]), np.concatenate([Q, Q[:2]]), np.concatenate([u, np.zeros((2, d))])
+    creep = np.zeros((2, d))
+    creep[:, 0] = 0.2  # creeping towards their goals in the open: the pace of the waiting signal is probed
+    r, Q, u = np.concatenate([r, [2.0, 2.0]]), np.concatenate([Q, Q[:2]]), np.concatenate([u, creep])
     obst = (np.array([[0.0] * (d - 1) + [9.0]]), np.array([1.5]))
     return x, g, r, Q, u, obst, rng
 
@@ -57,9 +59,9 @@ def _signature(p: Params, world, use_oracle: bool) -> np.ndarray:
     for method in METHODS:
         ctl = Controller(method, p)
         # what each agent broadcasts as waiting (give way, yield): read by the neighbours' rows
-        wait = ctl.waiting(x, g, r, u)
+        wait = waits(ctl, x, g, r, u, *obst)
         if wait is not None and use_oracle:
-            wait = oracle.waiting(p, x, g, r, u)
+            wait = oracle.broadcast_waiting(p, observe(x, g, r, Q, u, *obst))
         obs = _limited(observe(x, g, r, Q, u, *obst, waiting=wait))
         risk = oracle.risk(p, obs) if use_oracle else ctl.risk(obs)
         obs = _limited(observe(x, g, r, Q, u, *obst, risk=risk, waiting=wait))

@@ -117,27 +117,75 @@ def test_stacked_observations_equal_world_observation():
     np.testing.assert_allclose(stacked.u, world.u, atol=1e-12)
 
 
-@given(seed=st.integers(0, 10**6), n=st.integers(1, 9), d=st.sampled_from([2, 3]))
-def test_broadcast_waiting_equals_oracle(seed, n, d):
+@given(seed=st.integers(0, 10**6), n=st.integers(1, 9), d=st.sampled_from([2, 3]), walls=st.booleans(),
+       capped=st.booleans())
+def test_broadcast_waiting_equals_oracle(seed, n, d, walls, capped):
     """What each agent broadcasts as ``waiting``: no progress towards its goal (its broadcast velocity's component
-    along the goal direction) while away from it (the goal gate)."""
+    along the goal direction) while away from it (the goal gate), read against its pace ρ_i in the open and against
+    the stall speed where an obstacle at rest is within 5 radii of it — each from what it senses."""
+    from conftest import observed, waits
+
     rng = np.random.default_rng(seed)
     x, g, r, _, u = random_world(rng, n, d)
     u = u * rng.choice([0.0, 1e-2, 0.3, 1.0], n)[:, None]
     g = np.where((rng.uniform(size=n) < 0.3)[:, None], x, g)
-    p = random_params(rng, "roundabout")
-    got = Controller("adaptive", p).waiting(x, g, r, u)
-    np.testing.assert_allclose(got, oracle.waiting(p, x, g, r, u), rtol=1e-12, atol=1e-15)
+    p = random_params(rng, "roundabout", u_max=rng.uniform(0.5, 3.0) if capped else None)
+    ox = orad = ou = None
+    if walls:  # posts beside some agents (confined), far from others; one of them drifting (a mover)
+        ox = x[: max(1, n // 2)] + rng.choice([7.5, 30.0], (max(1, n // 2), 1)) * np.eye(d)[0]
+        orad = rng.uniform(1.0, 2.0, len(ox))
+        ou = np.zeros_like(ox)
+        ou[0] = rng.normal(size=d) * rng.choice([0.0, 1.0])
+    ctl = Controller("adaptive", p)
+    got = waits(ctl, x, g, r, u, ox, orad, ou)
+    Q = np.stack([np.eye(d)] * n)
+    want = oracle.broadcast_waiting(p, observed(x, g, r, u, ox, orad, ou))
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
     assert np.all((got >= 0.0) & (got <= 1.0))
     e = g - x
     side = np.stack([-e[:, 1], e[:, 0]], axis=1) if d == 2 else np.cross(e, rng.normal(size=(n, 3)))
-    ctl = Controller("adaptive", p)
-    still = ctl.waiting(x, g, r, np.zeros_like(u))
+    still = waits(ctl, x, g, r, np.zeros_like(u), ox, orad, ou)
     # sliding across the goal direction, or away from the goal, is no progress: as much waiting as standing still
-    np.testing.assert_allclose(ctl.waiting(x, g, r, side), still, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(ctl.waiting(x, g, r, -3.0 * e), still, rtol=1e-12)
-    assert np.all(ctl.waiting(x, g, r, 3.0 * e) <= still)
-    assert Controller("adaptive", random_params(rng, "paper")).waiting(x, g, r, u) is None
+    np.testing.assert_allclose(waits(ctl, x, g, r, side, ox, orad, ou), still, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(waits(ctl, x, g, r, -3.0 * e, ox, orad, ou), still, rtol=1e-12)
+    assert np.all(waits(ctl, x, g, r, 3.0 * e, ox, orad, ou) <= still)
+    assert Controller("adaptive", random_params(rng, "paper")).waiting(observe(x, g, r, Q, u)) is None
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10**6), scale=st.sampled_from([0.1, 1.0, 4.0]), far=st.floats(4.0, 20.0))
+def test_waiting_reads_progress_against_the_pace_in_the_open_and_the_stall_speed_where_confined(seed, scale, far):
+    """An agent ``far`` radii from its goal creeping towards it at twice the stall speed νγr: in the open it waits
+    (its pace is κ_p‖x − g‖, several times faster) — its parked neighbours make room; beside a wall (confined) it
+    does not — a queue at a gap advances one agent at a time.  At its nominal speed (γ/2)‖x − g‖ it waits less
+    than exp(−1/(2νκ_p)²) in the open; with a speed bound u_max the pace is capped at the speed it can reach."""
+    from conftest import waits
+
+    rng = np.random.default_rng(seed)
+    p = random_params(rng, "roundabout", wait_pace=rng.uniform(0.8, 2.0))
+    r = scale * rng.uniform(0.5, 1.5, 1)
+    e = rng.normal(size=2)
+    e /= np.linalg.norm(e)
+    x, g = np.zeros((1, 2)), far * r[0] * e[None]
+    creep = 2.0 * p.stall_speed * p.gamma * r[0] * e[None]
+    wall = np.array([[-e[1], e[0]]]) * (r[0] + 2.0 * r[0] + 1.5 * r[0])  # surface 1.5 r beside it
+    ctl = Controller("adaptive", p)
+    gate = 1.0 - np.exp(-(far / p.wait_gate) ** 2)
+    open_ = waits(ctl, x, g, r, creep)[0]
+    pace = max(1.0, p.wait_pace * far)
+    assert open_ == pytest.approx(np.exp(-(2.0 / pace) ** 2) * gate, rel=1e-12)
+    beside = waits(ctl, x, g, r, creep, wall, np.array([2.0 * r[0]]))[0]
+    assert beside == pytest.approx(np.exp(-4.0) * gate, rel=1e-12) and beside < open_
+    away = waits(ctl, x, g, r, creep, wall * 10.0, np.array([2.0 * r[0]]))[0]  # a wall far off: in the open
+    assert away == pytest.approx(open_, rel=1e-12)
+    nominal = 0.5 * p.gamma * far * r[0] * e[None]
+    assert waits(ctl, x, g, r, nominal)[0] <= np.exp(-1.0 / (2.0 * p.stall_speed * p.wait_pace) ** 2) + 1e-12
+    u_max = 3.0 * p.stall_speed * p.gamma * r[0]  # a robot slower than its pace: progress read against its cap
+    capped = waits(Controller("adaptive", p.replace(u_max=u_max)), x, g, r, creep)[0]
+    cap = max(1.0, p.wait_pace * min(far, 2.0 * u_max / (p.gamma * r[0])))
+    assert capped == pytest.approx(np.exp(-(2.0 / cap) ** 2) * gate, rel=1e-12)
+    off = waits(Controller("adaptive", p.replace(wait_pace=0.0)), x, g, r, creep)[0]  # κ_p = 0: the stall speed
+    assert off == pytest.approx(beside, rel=1e-12)
 
 
 @settings(max_examples=30, deadline=None)

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import oracle
-from conftest import random_params
+from conftest import random_params, waits
 from deadlock_cbf import Controller, preset
 from deadlock_cbf.builtins import builtin
 from deadlock_cbf.classes import WALL_R
@@ -61,7 +61,7 @@ def _turn(p, rng, scale, case):
     x, g, ox, u = (np.asarray(a, dtype=float) @ rot.T for a in (x, g, ox, u))
     r, orad = np.asarray(r), np.asarray(orad)
     ctl = Controller("deadlock-resolution", p)
-    obs = observe(x, g, r, np.stack([np.eye(2)] * len(x)), u, ox, orad, waiting=ctl.waiting(x, g, r, u))
+    obs = observe(x, g, r, np.stack([np.eye(2)] * len(x)), u, ox, orad, waiting=waits(ctl, x, g, r, u, ox, orad))
     cmd = ctl.command_batch(obs)
     _, omega, _, _, _ = oracle.commands(p, "deadlock-resolution", obs)  # the independent NumPy implementation
     np.testing.assert_allclose(cmd.omega[0], omega[0], atol=1e-6 * p.omega_max)
@@ -132,10 +132,10 @@ def _keep_right(p, rng, scale, walls, oncoming):
         if walls == "moving":  # the wall's discs drift along it: movers, which do not confine
             ou = np.tile(0.1 * p.gamma * L * e, (len(ox), 1))
             obs = gather(x, g, r, Q, u, *sensed(x, r, None, ox, orad), ox, orad, obstacle_u=ou,
-                         waiting=ctl.waiting(x, g, r, u))
+                         waiting=waits(ctl, x, g, r, u, ox, orad, ou))
         else:
             obs = observe(x, g, r, Q, u, ox if walls else None, orad if walls else None,
-                          waiting=ctl.waiting(x, g, r, u))
+                          waiting=waits(ctl, x, g, r, u, ox if walls else None, orad if walls else None))
         u0 = ctl.command_batch(obs).u[0]
         np.testing.assert_allclose(u0, oracle.commands(p, method, obs)[0][0], atol=1e-6 * L)
         sides[method] = float(e[0] * u0[1] - e[1] * u0[0]) / float(np.linalg.norm(u0))

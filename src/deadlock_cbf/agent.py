@@ -28,7 +28,7 @@ from .commands import Command
 from .controller import Controller
 from .errors import InvalidInputError, ScenarioError
 from .limits import Limits, limit_rows
-from .observation import Observation, as_array
+from .observation import Observation, ObservationBatch, as_array
 from .robots import RobotProfile, robots_of
 from .rotation import initial_rotation
 from .routing import Router
@@ -108,6 +108,8 @@ class Agent:
         self._map = None if static_map is None or controller.params.route == "none" else _static_map(static_map, d)
         self._workspace = np.zeros((0, d)) if workspace is None else as_array("workspace", workspace, (None, d))
         self._router: Router | None = None
+        #: the obstacles (centres, radii, velocities) sensed at the last cycle, read by :meth:`broadcast`
+        self._sensed: tuple[ArrayLike | None, ArrayLike | None, ArrayLike | None] = (None, None, None)
 
     def routed_goal(self, x: Array) -> Array:
         """The goal (d,) the controller steers to from ``x`` (d,): the goal, or with a static map and ``route:
@@ -134,6 +136,7 @@ class Agent:
                 self.limits, self.dynamics, dt, u_prev=self.u_applied[None], pose=self._pose(heading),
                 vw_prev=self.vw[None], projection_distance=self.projection_distance or 0.0,
                 mapping=self.unicycle_mapping))
+        self._sensed = (obstacle_x, obstacle_radius, obstacle_u)
         nb = [b for b in neighbors if not b.pressed]
         risk = [b.risk for b in nb]
         pressed = [b for b in neighbors if b.pressed]  # sensed as moving obstacles (W = 1) with their velocity
@@ -184,16 +187,22 @@ class Agent:
                                         float(dt) if self.unicycle_mapping == "exact" else None)[0]
         return cmd
 
-    def broadcast(self, x: ArrayLike) -> Broadcast:
+    def broadcast(self, x: ArrayLike, obstacle_x: ArrayLike | None = None, obstacle_radius: ArrayLike | None = None,
+                  obstacle_u: ArrayLike | None = None) -> Broadcast:
         """The message for the neighbours: position ``x``, broadcast velocity, risk of the last command, radius,
         whether that command was a least-violation fallback (then ``u`` is the velocity it applied), and how much
-        it waits (stalled at ``x`` away from its goal)."""
+        it waits (stalled at ``x`` away from its goal; read from the obstacles it senses at ``x``, or, when none
+        are given, from those of its last :meth:`step`)."""
         risk = float("nan") if self.last is None else float(self.last.risk)
         pressed = bool(self.last is not None and self.last.fallback and self.controller.formulation.soft_fallback)
         u = self.u_applied if pressed else self.u_broadcast
         x = as_array("x", x, self.goal.shape)
-        wait = self.controller.waiting(x[None], self.routed_goal(x)[None], np.array([self.radius]),
-                                       self.u_broadcast[None])
+        if obstacle_x is None and obstacle_radius is None and obstacle_u is None:
+            obstacle_x, obstacle_radius, obstacle_u = self._sensed
+        own = Observation(x=x, goal=self.routed_goal(x), radius=self.radius, Q=self.Q,
+                          u_last=self.u_broadcast, obstacle_x=obstacle_x,  # type: ignore[arg-type]
+                          obstacle_radius=obstacle_radius, obstacle_u=obstacle_u)  # type: ignore[arg-type]
+        wait = self.controller.waiting(ObservationBatch.single(own), validate=False)  # validated on construction
         return Broadcast(x=x, u=u.copy(), risk=risk, radius=self.radius, pressed=pressed,
                          waiting=0.0 if wait is None else float(wait[0]))
 

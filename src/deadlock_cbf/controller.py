@@ -27,7 +27,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import kernel
-from .arrays import as_array
 from .commands import Command, CommandBatch
 from .errors import InvalidInputError, InvalidParameterError
 from .fallback import commands_from, relax_infeasible, within_limits
@@ -188,16 +187,19 @@ class Controller:
         """The velocity each agent broadcasts after applying ``u`` (the paper: ``u`` itself)."""
         return self.formulation.broadcast_velocity(self._params, previous, u, dt)
 
-    def waiting(self, x: Array, goal: Array, radius: Array, u_broadcast: Array) -> Array | None:
-        """What agents at ``x`` (N, d) with goals (N, d), radii (N,) and broadcast velocities (N, d) broadcast as
-        ``waiting`` (N,) ∈ [0, 1]; None where the formulation has no such signal (it then broadcasts 0)."""
+    def waiting(self, obs: ObservationBatch, validate: bool = True) -> Array | None:
+        """What each agent broadcasts as ``waiting`` (N,) ∈ [0, 1], from its own row of ``obs`` (its position,
+        routed goal, broadcast velocity ``u_last`` and the obstacles it senses; its neighbours' broadcasts are not
+        read); None where the formulation has no such signal (it then broadcasts 0)."""
+        if not isinstance(obs, ObservationBatch):
+            raise InvalidInputError(f"waiting() takes an ObservationBatch (ObservationBatch.single(obs) for one "
+                                    f"robot). Got: {type(obs).__name__}")
         fn = self.formulation.waiting
         if fn is None:
             return None
-        x = as_array("x", x, (None, None))
-        n, d = x.shape
-        return fn(self._params, x, as_array("goal", goal, (n, d)), as_array("radius", radius, (n,)),
-                  as_array("u_broadcast", u_broadcast, (n, d)))
+        if validate:
+            obs.validate()
+        return fn(self.gains(obs.dim), obs.arrays())
 
     def _scalar(self, d: int) -> bool:
         """Whether ω is one rate about a per-agent axis (the formulation's scalar rate, in 3D only)."""

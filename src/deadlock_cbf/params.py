@@ -64,6 +64,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "risk_tau": ("τ", "s", "time constant of the broadcast-velocity low-pass in the risk"),
     "goal_gate": ("κ_g", "-", "ζ is gated by 1 − exp(−‖x − g‖²/(κ_g r)²)"),
     "wait_gate": ("κ_w", "-", "the waiting signal (give way, yield) is gated by 1 − exp(−‖x − g‖²/(κ_w r)²)"),
+    "wait_pace": ("κ_p", "-", "in the open the waiting signal reads progress against νγ max(r, κ_p min(‖x − g‖, "
+                  "2u_max/γ)) (its pace), where confined against νγr; 0: everywhere against νγr"),
     "activation_range": ("λ", "-", "adaptive: ζ weighted by max_j exp(−max(h_ij/(r_i+r_j)², 0)/λ)"),
     "speed_factor": ("κ_u", "-", "speed bound ‖u‖∞ ≤ κ_u γ max(‖x − g‖, r) as QP rows"),
     "escape_angle": ("θ_esc", "rad", "a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
@@ -79,7 +81,7 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
              "kappa_theta", "risk_tau", "goal_gate", "wait_gate", "escape_angle", "stall_speed", "activation_range",
              "speed_factor", "alpha_robot")
-_NONNEGATIVE = ("epsilon", "phi", "margin")
+_NONNEGATIVE = ("epsilon", "phi", "margin", "wait_pace")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
 _RESPONSIBILITIES = ("equal", "risk")
 _CLF_MODES = ("slack", "track")
@@ -122,6 +124,7 @@ class Params:
     risk_tau: float = 0.5
     goal_gate: float = 1.4  # was 2 (and read by the waiting signal too): docs/formulation.md "Defaults and tuning rule"
     wait_gate: float = 2.0
+    wait_pace: float = 1.0  # new in this version (0 before): docs/liveness.md, "the creep at the stall speed"
     activation_range: float = 3.0
     speed_factor: float = 1.0
     escape_angle: float = 0.9 * math.pi

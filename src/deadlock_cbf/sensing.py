@@ -127,8 +127,15 @@ def gather(x: Array, goal: Array, radius: Array, Q: Array, u_last: Array, agents
                      c_(orad, dtype=float), c_(ou, dtype=float), c_(obstacles, dtype=np.int64))
     obs = ObservationBatch(x, goal, radius, Q, u_last, *others)
     if waiting is not None:
-        obs.other_waiting = np.zeros(obs.mask.shape)
-        obs.other_waiting[:, :agents.shape[1]] = np.where(agents >= 0, np.asarray(waiting)[np.maximum(agents, 0)], 0.0)
+        received_waiting(obs, agents, waiting)
+    return obs
+
+
+def received_waiting(obs: ObservationBatch, agents: IntArray, waiting: Array) -> ObservationBatch:
+    """``obs`` (in place) with each sensed neighbour's broadcast ``waiting`` (N,) in ``other_waiting``; ``agents``
+    the neighbour indices of :func:`sensed`."""
+    obs.other_waiting = np.zeros(obs.mask.shape)
+    obs.other_waiting[:, :agents.shape[1]] = np.where(agents >= 0, np.asarray(waiting)[np.maximum(agents, 0)], 0.0)
     return obs
 
 

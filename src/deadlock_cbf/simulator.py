@@ -29,11 +29,12 @@ from .faults import Channel, Faults
 from .limits import Limits, limit_rows
 from .movers import Mover, movers_at
 from .nominal import Nominal, nominal_from
+from .observation import ObservationBatch
 from .rotation import initial_rotation
 from .routing import Router
 from .safety_filter import SafetyFilter
 from .scenarios import Scenario
-from .sensing import gather, pressed_neighbours, sensed
+from .sensing import IntArray, gather, pressed_neighbours, received_waiting, sensed
 from .trajectory import Trajectory
 from .unicycle import controlled_points, unicycle_commands
 from .unicycle import unicycle_step as _unicycle_step
@@ -188,18 +189,15 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     go through it; ``step`` is the step's index.
     """
     p = controller.params
-    radii = world.radii
-    ox, orad, ou, ogroups = world.obstacles_at(state.t)
-    nb, ob = sensed(state.x, radii, p.sensing_radius, ox, orad, world.groups, ogroups)
-    goals = world.routed_goals(state.x)
-    args = (state.x, goals, radii, state.Q, state.u_last, nb, ob, ox, orad)
-    waiting = controller.waiting(state.x, goals, radii, state.u_last) if channel is None else None
-    obs = gather(*args, obstacle_u=ou, waiting=waiting)
+    obs, nb, regather = _sense(world, p.sensing_radius, state.t, state.x, state.Q, state.u_last)
+    waiting = controller.waiting(obs, validate=False) if channel is None else None  # what each broadcasts
+    if waiting is not None:
+        received_waiting(obs, nb, waiting)
     if channel is not None:
         channel.receive(step)
         obs = channel.observe(obs, nb, channel.applied)
     elif p.responsibility == "risk":  # each agent broadcasts its own risk, then every agent uses its neighbours'
-        obs = gather(*args, risk=controller.risk(obs), obstacle_u=ou, waiting=waiting)
+        obs = regather(risk=controller.risk(obs), waiting=waiting)
     if channel is not None:  # "pressed" flags travel with the broadcasts (late, lost, stale)
         obs = pressed_neighbours(obs, nb, channel.received_pressed & ~channel.uncontrolled, channel.received_applied)
     elif state.pressed is not None and state.u_applied is not None:
@@ -235,10 +233,25 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     u_broadcast = controller.broadcast_velocity(state.u_last, cmd.u, dt)
     if channel is not None:
         soft = controller.formulation.soft_fallback
+        ahead = _sense(world, p.sensing_radius, state.t + dt, x, Q, u_broadcast)[0]  # what each senses at t + dt
         channel.send(u_broadcast, cmd.risk, cmd.fallback if soft else None, cmd.u,
-                     controller.waiting(x, world.routed_goals(x), radii, u_broadcast))
+                     controller.waiting(ahead, validate=False))
     return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=u_broadcast, pose=pose, u_applied=cmd.u,
                     vw=vw, pressed=cmd.fallback.copy() if controller.formulation.soft_fallback else None), cmd
+
+
+def _sense(world: World, sensing_radius: float | None, t: float, x: Array, Q: Array, u_last: Array
+           ) -> tuple[ObservationBatch, IntArray, Callable[..., ObservationBatch]]:
+    """Every agent's observation at time ``t`` [s] (no broadcast risk or waiting yet), the sensed neighbours'
+    indices (N, K), and a function that gathers it anew with the broadcasts (``risk``, ``waiting``) it is given."""
+    ox, orad, ou, ogroups = world.obstacles_at(t)
+    nb, ob = sensed(x, world.radii, sensing_radius, ox, orad, world.groups, ogroups)
+    args = (x, world.routed_goals(x), world.radii, Q, u_last, nb, ob, ox, orad)
+
+    def again(risk: Array | None = None, waiting: Array | None = None) -> ObservationBatch:
+        return gather(*args, obstacle_u=ou, risk=risk, waiting=waiting)
+
+    return again(), nb, again
 
 
 def _settled(scenario: Scenario, xs: Array, k: int) -> bool:

@@ -47,8 +47,9 @@ class Formulation:
         initial_angle: params -> the rotation angle θ of Q at t = 0 [rad].
         scalar_rate: in 3D, the rotation is one rate about a per-agent axis (reported in ``QPArrays.axis``).
         soft_fallback: an infeasible QP gets the least-violation fallback rather than Remark 3's stop.
-        waiting: (params, x (N, d), goal (N, d), radius (N,), ū (N, d)) -> what each agent broadcasts as
-            ``waiting`` ∈ [0, 1] (how little progress it makes towards its goal, away from it); None: it broadcasts 0.
+        waiting: (gains, observation arrays of N agents) -> what each agent broadcasts as ``waiting`` (N,) ∈ [0, 1]
+            (how little progress it makes towards its goal, away from it), from its own observation; None: it
+            broadcasts 0.
     """
 
     name: str
@@ -61,7 +62,7 @@ class Formulation:
     scalar_rate: bool = False
     #: an infeasible QP gets the least-violation fallback (:mod:`deadlock_cbf.fallback`) instead of u = 0
     soft_fallback: bool = False
-    waiting: Callable[[Params, Array, Array, Array, Array], Array] | None = None
+    waiting: Callable[[Any, Any], Array] | None = None
 
 
 def foreign_parameters(params: Params, formulations: dict[str, Formulation]) -> list[str]:

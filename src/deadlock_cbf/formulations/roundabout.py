@@ -19,8 +19,9 @@ the evidence):
 * wedge escape: θ_cap = θ_max + s_i(θ_esc − θ_max), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
   away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam;
 * give way: agent i broadcasts how much it waits — makes no progress towards its goal while away from it,
-      waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ r_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_w r_i)²)),
-  e_i = (g_i − x_i)/‖g_i − x_i‖
+      waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ ρ_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_w r_i)²)),
+  e_i = (g_i − x_i)/‖g_i − x_i‖, ρ_i = max(r_i, κ_p min(‖x_i − g_i‖, 2u_max/γ)) its pace in the open and ρ_i = r_i
+  where it is confined (an obstacle at rest within CONFINED radii: a queue at a gap advances one at a time)
   (an agent sliding to and fro along a wall or circling a jam waits as much as one standing still) — and an agent
   at its goal reopens its gate for a waiting neighbour, gate_i ← max(gate_i, max_{j agent} w_ij waiting_j): it turns
   its goal and makes room instead of holding its place while a neighbour is wedged against it (dense crowds);
@@ -30,7 +31,8 @@ the evidence):
 * yield (a frozen pair passes one at a time): every agent orders its neighbours by one common order, π(x) = cᵀx for
   a fixed unit vector c (PRIORITY), which each computes from sensed positions alone; an agent that waits itself
   backs away from the waiting agents ahead of it, ĝ_i ← ĝ_i + Y_i (x_i + ROOM r_i q̂_i − ĝ_i),
-  Y_i = (waiting_i · max_{j ahead} w_ij waiting_j)^YIELD, q_i = Σ_{j ahead} w_ij waiting_j (x_i − x_j)/‖x_i − x_j‖:
+  Y_i = (waiting_i⁰ · max_{j ahead} w_ij waiting_j)^YIELD, waiting_i⁰ its own read with ρ_i = r_i (frozen),
+  q_i = Σ_{j ahead} w_ij waiting_j (x_i − x_j)/‖x_i − x_j‖:
   of two agents frozen face to face in a one-agent gap exactly one backs off, and backing away from x_j raises
   π(x_j) − π(x_i) further, so the order it acted on holds while it acts (not ``clf-cbf``);
 * obstacles only where stalled: the proximity that switches the resolution on is w_i = max(max_{j agent} w_j,
@@ -82,8 +84,8 @@ from ..equations.risk import indicator, responsibility, risk_term
 from ..equations.rows import box_rows, cbf_row, cleared, clf_row, cost, track_clf
 from ..equations.so import axis_rotation, rotation_angle, turn_axis
 from .base import METHOD_CODE, Array, Formulation
-from .give_way import ROOM, YIELD, _gate, _priority, _stall, _waits, waiting
-from .sense import _proximity, keep_right, moving, obstacles_lead, turning_sense
+from .give_way import ROOM, YIELD, _gate, _pace, _priority, _stall, _waits
+from .sense import _proximity, confined, keep_right, moving, obstacles_lead, turning_sense
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -117,6 +119,7 @@ class RoundaboutGains(NamedTuple):
     kappa_theta: float
     goal_gate: float
     wait_gate: float
+    wait_pace: float
     escape_angle: float
     stall_speed: float
     activation_range: float
@@ -239,7 +242,8 @@ def rows(g, obs, i, qp):
     for c in range(d):
         yn += yv[c] * yv[c]
     if g.method > 0 and yn > 0.0:  # yield: stalled itself, back away from the stalled agents ahead (not clf-cbf)
-        y = (_waits(xi, obs.goal[i], obs.u_last[i], ri, g.gamma, g.wait_gate, g.stall_speed) * w_yield) ** YIELD
+        own_wait = _waits(xi, obs.goal[i], obs.u_last[i], ri, ri, g.gamma, g.wait_gate, g.stall_speed)  # frozen
+        y = (own_wait * w_yield) ** YIELD
         for c in range(d):
             gi[c] += y * (xi[c] + ROOM * ri * yv[c] / np.sqrt(yn) - gi[c])
     if d == 2 and g.method > 0 and w_obstacles > 0.0:  # keep right of oncoming agents where confined (not clf-cbf)
@@ -314,14 +318,34 @@ def rows(g, obs, i, qp):
 kernel.register(RoundaboutGains, rows, risk)
 
 
+@njit(cache=True)
+def _waiting_all(g, obs, out):
+    """waiting_i of every agent from its own observation (module ``give_way``): progress read against its pace ρ_i
+    in the open, against the stall speed (ρ_i = r_i) where it is confined."""
+    for i in range(obs.x.shape[0]):
+        xi, goal, ri = obs.x[i], obs.goal[i], obs.radius[i]
+        pace = ri if confined(obs, i) else _pace(xi, goal, ri, g.wait_pace, g.u_max, g.gamma)
+        out[i] = _waits(xi, goal, obs.u_last[i], ri, pace, g.gamma, g.wait_gate, g.stall_speed)
+
+
+def waiting(g: RoundaboutGains, obs: kernel.ObsArrays) -> Array:
+    """waiting_i (N,) ∈ [0, 1] that each agent broadcasts, from its own row of ``obs`` (its position, routed goal,
+    broadcast velocity ū_i and the obstacles it senses): how little progress it makes towards its goal while away
+    from it (module docstring, give way)."""
+    out = np.empty(obs.x.shape[0])
+    _waiting_all(g, obs, out)
+    return out
+
+
 def _gains(p: Params, method: str, d: int) -> RoundaboutGains:
     return RoundaboutGains(
         method=METHOD_CODE[method], omega_c=p.omega_c, scalar_rate=True,
         u_max=-1.0 if p.u_max is None else p.u_max, by_risk=p.responsibility == "risk", margin=p.margin, gamma=p.gamma,
         alpha=p.alpha, p=p.p, q=p.q, c=p.c, steepness=p.steepness, theta_max=p.theta_max, omega_max=p.omega_max,
         k_theta=p.k_theta, kappa_theta=p.kappa_theta, goal_gate=p.goal_gate, wait_gate=p.wait_gate,
-        escape_angle=p.escape_angle, stall_speed=p.stall_speed, activation_range=p.activation_range,
-        speed_factor=p.speed_factor, track=p.clf_mode == "track", alpha_robot=p.alpha_robot)
+        wait_pace=p.wait_pace, escape_angle=p.escape_angle, stall_speed=p.stall_speed,
+        activation_range=p.activation_range, speed_factor=p.speed_factor, track=p.clf_mode == "track",
+        alpha_robot=p.alpha_robot)
 
 
 @njit(cache=True)
@@ -351,7 +375,8 @@ def _broadcast(p: Params, previous: Array, u: Array, dt: float) -> Array:
 FORMULATION = Formulation(
     name="roundabout",
     parameters=("theta_max", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "wait_gate",
-                "activation_range", "speed_factor", "escape_angle", "stall_speed", "clf_mode", "alpha_robot"),
+                "wait_pace", "activation_range", "speed_factor", "escape_angle", "stall_speed", "clf_mode",
+                "alpha_robot"),
     gains=_gains, n_extra=N_EXTRA, next_rotation=_next_rotation, broadcast_velocity=_broadcast,
     initial_angle=lambda p: 0.0, scalar_rate=True, soft_fallback=True, waiting=waiting,
 )

@@ -39,7 +39,7 @@ from numba import njit
 from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .give_way import _stall
 
-__all__ = ["CLOSED", "SIDE_SWITCH", "PASSAGE_LEAD", "KEEP_RIGHT", "CONFINED"]
+__all__ = ["CLOSED", "SIDE_SWITCH", "PASSAGE_LEAD", "KEEP_RIGHT", "CONFINED", "confined", "moving"]
 
 #: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
 CLOSED = 1e-3
@@ -163,22 +163,35 @@ def turning_sense(obs, i, away, theta, lead):
 
 
 @njit(cache=True, inline="always")
+def confined(obs, i):
+    """Whether agent i is confined: the surface of a sensed obstacle at rest (a wall, a post; not a mover or a
+    pressed neighbour) lies within CONFINED radii r_i of its own (any dimension)."""
+    ri = obs.radius[i]
+    for j in range(obs.other_x.shape[1]):
+        if obs.mask[i, j] and obs.other_static[i, j] and not moving(obs, i, j):
+            dist2 = 0.0
+            for a in range(obs.x.shape[1]):
+                dist2 += (obs.other_x[i, j, a] - obs.x[i, a]) ** 2
+            if np.sqrt(dist2) - obs.other_radius[i, j] - ri < CONFINED * ri:
+                return True
+    return False
+
+
+@njit(cache=True, inline="always")
 def keep_right(g, obs, i, hs, gi):
     """Turn agent i's steered goal gi (2,) clockwise about x_i by φ_i (module docstring), in place, where it is
     confined; hs (K,): h_ij of every sensed other."""
+    if not confined(obs, i):
+        return
     ex, ey = _heading(obs, i)
-    ri, confined, oncoming = obs.radius[i], False, 0.0
+    ri, oncoming = obs.radius[i], 0.0
     for j in range(obs.other_x.shape[1]):
-        if not obs.mask[i, j]:
-            continue
-        rj, rsum = obs.other_radius[i, j], ri + obs.other_radius[i, j] + g.margin
-        if obs.other_static[i, j]:  # walls and posts confine; a mover or a pressed neighbour does not
-            confined |= not moving(obs, i, j) and np.sqrt(max(hs[j] + rsum * rsum, 0.0)) - rj - ri < CONFINED * ri
-        elif _in_way(obs, i, j, ex, ey, np.inf):  # ahead
+        if obs.mask[i, j] and not obs.other_static[i, j] and _in_way(obs, i, j, ex, ey, np.inf):  # agents ahead
+            rj, rsum = obs.other_radius[i, j], ri + obs.other_radius[i, j] + g.margin
             toward = -(obs.other_u[i, j, 0] * ex + obs.other_u[i, j, 1] * ey) / (0.5 * g.gamma * rj)
             w = _proximity(hs[j], rsum) ** (1.0 / g.activation_range)
             oncoming = max(oncoming, w * min(max(toward, 0.0), 1.0))
-    if confined and oncoming > 0.0:
+    if oncoming > 0.0:
         c, s = np.cos(KEEP_RIGHT * oncoming), np.sin(KEEP_RIGHT * oncoming)
         dx, dy = gi[0] - obs.x[i, 0], gi[1] - obs.x[i, 1]
         gi[0] = obs.x[i, 0] + c * dx + s * dy  # R(−φ)(ĝ − x): clockwise

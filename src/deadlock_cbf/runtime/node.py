@@ -202,7 +202,9 @@ class RobotNode:
         pose = self.backend.pose()
         if pose is None:
             return False
-        self.backend.send(Twist(0.0, 0.0, 0.0), _scaled(self.agent.broadcast(self.point(pose)), self.unit), t)
+        sc = self.fleet.scenario
+        here = self.agent.broadcast(self.point(pose), sc.obstacles_x, sc.obstacles_r)
+        self.backend.send(Twist(0.0, 0.0, 0.0), _scaled(here, self.unit), t)
         return True
 
     def predicted(self, pose: Pose, t: float) -> Pose:
