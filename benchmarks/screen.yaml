@@ -1,5 +1,5 @@
 # The screening set of session 20: instances 201-235 of nine classes with agents that wait (docs/liveness.md,
-# "Measured in this version and not landed"), 630 runs, ~8 min on 2 cores; for trying variants before the campaign,
+# "Measured and not landed"), 630 runs, ~8 min on 2 cores; for trying variants before the campaign,
 # unseen and hold-out sets, which nothing is chosen on:
 #   deadlock-cbf sweep benchmarks/screen.yaml --out out/screen --no-plots
 name: screen — instances 201–235 of nine classes, for trying variants
