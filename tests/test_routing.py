@@ -256,3 +256,29 @@ def test_route_parameter():
 
     with pytest.raises(InvalidInputError, match="static_map"):
         Agent(Controller(), goal=[1.0, 0.0], radius=1.0, static_map=[[0.0, 0.0]])  # type: ignore[arg-type]
+
+
+@settings(max_examples=30, deadline=None)
+@given(scale=st.floats(0.3, 3.0), ahead=st.floats(0.1, 0.3), behind=st.floats(0.05, 0.2), dy=st.floats(-0.05, 0.05))
+def test_an_agent_just_short_of_a_goal_beside_a_closed_gap_is_routed_to_it(scale, ahead, behind, dy):
+    """A goal just outside a closed gap's clearance, the agent between it and the gap (where no cell of the route
+    is free): the routed goal leads to the goal, and at the goal it is the goal.  The field's differences next to
+    the goal straddle the distance's apex; one-sided next to the blocked cells they pointed away from it (measured
+    in an obstacle field: an agent 0.34 radii short of its goal routed away from it, stood there 100 s)."""
+    r = scale
+    ox, orad = _fence(r)
+    top = float(ox[:, 1].max() + orad.max())
+    gap, post_r = 1.5 * r, 0.9 * r
+    allx, allr = np.concatenate([ox, [[0.0, top + gap + post_r]]]), np.concatenate([orad, [post_r]])
+    filler = closed_map(allx, allr, r)[0][-1]
+    clear = 0.5 * gap + GRID_CLEARANCE * r  # within it no cell of the route is free
+    goal = filler + np.array([-(clear + ahead * r), dy * r])
+    x = filler + np.array([-(clear - behind * r), dy * r])
+    assert np.min(np.linalg.norm(allx - x, axis=1) - allr) > r and np.min(np.linalg.norm(allx - goal, axis=1) - allr) > r
+    router = Router(goal[None], np.array([r]), allx, allr, points=x[None])
+    routed = router.goals(x[None])[0]
+    assert np.dot(routed - x, goal - x) > 0.5 * np.linalg.norm(routed - x) * np.linalg.norm(goal - x)
+    np.testing.assert_array_equal(router.goals(goal[None]), goal[None])
+    sc = Scenario(name="short-of-the-goal", starts=x[None], goals=goal[None], radii=np.array([r]), obstacles_x=allx,
+                  obstacles_r=allr, steps=1200)
+    assert compute_metrics(simulate(sc, Controller("clf-cbf"), stop_when_settled=True))["all_reached"]

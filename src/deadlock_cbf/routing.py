@@ -31,6 +31,10 @@ resolving methods, which had got out by turning, in 9.3 s).  The direction is th
 cell's: an agent that has slid into a gap a little narrower than itself stands just off its narrowest point (the
 filler's centre), on the side it came in by, where the nearest reached cell lies on either side by the grid's
 roundoff — and on the far side it led the agent on into the gap (an obstacle field: stuck there for 100 s).
+Within the field's zero sphere about the goal (one cell) g̃_i = g_i, and there the field's gradient is the exact one,
+(c − g)/‖c − g‖: differences across the distance's apex point anywhere, and one-sided beside a blocked cell they
+pointed away from the goal (an obstacle field: an agent 0.34 radii short of its goal, the cells between it and the
+goal within ρ_g r of a filler, was routed away from it and stood there 100 s).
 Shapes: agent axis first, x (N, d) with d = 2 or 3, lengths in the scenario's unit.
 """
 
@@ -123,6 +127,14 @@ class _Field:
             value[phi <= 0] = np.maximum(phi[phi <= 0] + self.cell, 0.0)  # inside the sphere: the distance itself
             self.free[k] = free = np.isfinite(value)
             self.grad[k] = np.stack(_gradient(value, self.cell), axis=-1)
+            # inside the sphere the value is the distance itself: its gradient exactly, (c − g)/‖c − g‖ — the
+            # differences straddle the cone's apex there, and one-sided next to a blocked cell they point away from
+            # the goal (measured: an agent 0.34 r below its goal, the cells between within ρ_g r of a filler, was
+            # routed away from it and stood there 100 s)
+            inside = phi <= 0
+            offset = np.stack([c[inside] - gk for c, gk in zip(centres, g)], axis=-1)
+            norm = np.linalg.norm(offset, axis=-1, keepdims=True)
+            self.grad[k][inside] = np.divide(offset, norm, out=np.zeros_like(offset), where=norm > 0)
             if free.any() and not free.all():  # the way out of the cells the route does not reach
                 gap, nearest = distance_transform_edt(~free, return_indices=True)
                 value = value[tuple(nearest)] + self.cell * gap
@@ -147,6 +159,13 @@ def _routed(x, goal, radius, ox, orad, fx, fclear, lo, cell, shape, value, grad,
     frac = np.empty(d)
     base = np.empty(d, dtype=np.int64)
     for i in range(n):
+        near = 0.0
+        for a in range(d):
+            near += (x[i, a] - goal[i, a]) ** 2
+        if near <= cell * cell:  # within the field's zero sphere (one cell): the goal itself, the route's end
+            for a in range(d):
+                out[i, a] = goal[i, a]
+            continue
         clear = _clearance(x[i], goal[i], ox, orad)  # the clearance of the segment x → goal from the walls
         sight = min(max((clear / radius[i] - BLEND_CLEARANCE) / (SIGHT_CLEARANCE - BLEND_CLEARANCE), 0.0), 1.0)
         for a in range(d):
