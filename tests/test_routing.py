@@ -274,7 +274,8 @@ def test_an_agent_just_short_of_a_goal_beside_a_closed_gap_is_routed_to_it(scale
     clear = 0.5 * gap + GRID_CLEARANCE * r  # within it no cell of the route is free
     goal = filler + np.array([-(clear + ahead * r), dy * r])
     x = filler + np.array([-(clear - behind * r), dy * r])
-    assert np.min(np.linalg.norm(allx - x, axis=1) - allr) > r and np.min(np.linalg.norm(allx - goal, axis=1) - allr) > r
+    for p in (x, goal):  # both clear of every disc: the agent can stand there
+        assert np.min(np.linalg.norm(allx - p, axis=1) - allr) > r
     router = Router(goal[None], np.array([r]), allx, allr, points=x[None])
     routed = router.goals(x[None])[0]
     assert np.dot(routed - x, goal - x) > 0.5 * np.linalg.norm(routed - x) * np.linalg.norm(goal - x)
