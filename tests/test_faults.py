@@ -3,6 +3,9 @@ keeps every disc apart; bad fault specifications are clear errors."""
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -21,6 +24,38 @@ def test_no_faults_changes_nothing():
     a, b = _run(None, steps=200), _run(Faults(seed=5), steps=200)
     np.testing.assert_array_equal(a.x, b.x)
     assert b.faults is not None and compute_metrics(b)["faults"]["seed"] == 5
+
+
+def test_a_faulted_step_senses_once_and_evolves_as_sensing_anew():
+    """Under faults a step senses what every agent sees at t + dt (for the waiting it sends); the next step reuses
+    that observation. It must be exactly the one sensed anew — and a state the step did not make is sensed anew."""
+    from deadlock_cbf.faults import Channel
+    from deadlock_cbf.simulator import World, advance, initial_state
+
+    sc = builtin("dense-crowd", 12, seed=2)
+    controller = Controller("adaptive", Params(margin=0.04, sensing_radius=5.0, u_max=6.0,
+                                               formulation="roundabout"))
+    faults = Faults(sensing_noise=0.02, delay=2, loss=0.2, noncooperative={3: "straight"}, seed=7)
+    world = World.of([sc], controller.params.route)
+    runs = []
+    for reuse in (True, False):
+        state, channel = initial_state(sc, controller), Channel(faults, sc.n_agents, sc.dim)
+        xs = []
+        for i in range(60):
+            if not reuse:
+                channel.sensed = None
+            state, _ = advance(world, state, controller, channel, i)
+            xs.append(state.x)
+        runs.append(np.array(xs))
+        if reuse:  # another state than the one the last step made: its own observation, not the cached one
+            assert channel.sensed is not None and channel.sensed[0] is state.x
+            moved = dataclasses.replace(state, x=state.x + np.linspace(-0.2, 0.2, sc.n_agents)[:, None])
+            fresh = copy.deepcopy(channel)
+            fresh.sensed = None
+            np.testing.assert_array_equal(advance(world, moved, controller, channel, 60)[1].u,
+                                          advance(world, moved, controller, fresh, 60)[1].u)
+    np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0], simulate(sc, controller, steps=60, faults=faults).x[1:])
 
 
 @pytest.mark.parametrize("faults", [

@@ -111,6 +111,9 @@ class Channel:
         self.uncontrolled[list(faults.noncooperative)] = True
         self.first_u: Array | None = None
         self.applied = np.zeros((n, d))  #: the velocities applied at the last step (non-cooperative agents' true u)
+        #: (x, what the simulator sensed at x): the observation of the state its last step made, which that step
+        #: sensed for the waiting it sent — the next step reuses it instead of sensing again
+        self.sensed: tuple[Array, Any] | None = None
 
     def dead(self, step: int) -> NDArray[np.bool_]:
         out = np.zeros(self.received_u.shape[0], dtype=bool)

@@ -189,7 +189,11 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     go through it; ``step`` is the step's index.
     """
     p = controller.params
-    obs, nb, regather = _sense(world, p.sensing_radius, state.t, state.x, state.Q, state.u_last)
+    ahead = channel.sensed if channel is not None else None
+    if ahead is not None and ahead[0] is state.x:  # sensed at the end of the step that made this state
+        obs, nb, regather = ahead[1]
+    else:
+        obs, nb, regather = _sense(world, p.sensing_radius, state.t, state.x, state.Q, state.u_last)
     waiting = controller.waiting(obs, validate=False) if channel is None else None  # what each broadcasts
     if waiting is not None:
         received_waiting(obs, nb, waiting)
@@ -233,9 +237,10 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     u_broadcast = controller.broadcast_velocity(state.u_last, cmd.u, dt)
     if channel is not None:
         soft = controller.formulation.soft_fallback
-        ahead = _sense(world, p.sensing_radius, state.t + dt, x, Q, u_broadcast)[0]  # what each senses at t + dt
+        sensed = _sense(world, p.sensing_radius, state.t + dt, x, Q, u_broadcast)  # what each senses at t + dt
         channel.send(u_broadcast, cmd.risk, cmd.fallback if soft else None, cmd.u,
-                     controller.waiting(ahead, validate=False))
+                     controller.waiting(sensed[0], validate=False))
+        channel.sensed = (x, sensed)  # the next step's observation: sensed once
     return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=u_broadcast, pose=pose, u_applied=cmd.u,
                     vw=vw, pressed=cmd.fallback.copy() if controller.formulation.soft_fallback else None), cmd
 
