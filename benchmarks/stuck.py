@@ -1,0 +1,69 @@
+"""What the runs not home look like: each agent that is not home at the end of a seeded run, and whether it gets home
+alone from where it stands (same map, same method) — a single-agent trap (a routing or controller defect) or a
+many-agent one.
+
+    python benchmarks/stuck.py obstacle-field 20 adaptive:232 deadlock-resolution:217 [--preset roundabout]
+
+Per run and agent not home: its distance to its goal [radii], how far it moved over the last 30 s [radii] (a limit
+cycle moves, a jam does not), the gap from its surface to the nearest obstacle and to the nearest agent [radii],
+that agent's distance to its own goal, the agents within one radius, its rotation angle θ [rad] and its distance to
+its goal after a run alone from where it stood (``home alone`` when within the goal tolerance).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from deadlock_cbf import Controller, builtin, simulate
+from deadlock_cbf.runner import resolve_params
+from deadlock_cbf.scenarios import Scenario
+
+RECENT_S = 30.0  #: the window [s] over which "moved" is measured
+
+
+def stuck(name: str, agents: int, method: str, seed: int, preset: str) -> list[str]:
+    """One line per agent not home at the end of the seeded run of the class ``name``."""
+    sc = builtin(name, agents, seed=seed)
+    params, _ = resolve_params(sc, preset, {})
+    traj = simulate(sc, Controller(method, params))
+    x, goals, radii = np.asarray(traj.x), sc.goals, sc.radii
+    dist = np.linalg.norm(x[-1] - goals, axis=1)
+    recent = max(1, int(round(RECENT_S / sc.dt)))
+    lines = [f"{method} {seed}: {int((dist > sc.tolerance).sum())} of {sc.n_agents} not home"]
+    for i in np.flatnonzero(dist > sc.tolerance):
+        r = radii[i]
+        moved = np.linalg.norm(x[-recent:, i] - x[-1, i], axis=1).max()
+        gaps = np.linalg.norm(x[-1] - x[-1, i], axis=1) - radii - r
+        gaps[i] = np.inf
+        j = int(np.argmin(gaps))
+        wall = (np.linalg.norm(sc.obstacles_x - x[-1, i], axis=1) - sc.obstacles_r - r).min() \
+            if len(sc.obstacles_r) else np.inf
+        alone = Scenario(name="alone", starts=x[-1, i][None], goals=goals[i][None], radii=radii[i:i + 1],
+                         obstacles_x=sc.obstacles_x, obstacles_r=sc.obstacles_r, steps=1200, params=dict(sc.params))
+        end = np.linalg.norm(simulate(alone, Controller(method, params), stop_when_settled=True).x[-1, 0] - goals[i])
+        theta = "-" if traj.theta is None else f"{traj.theta[-1, i]:+.2f}"
+        lines.append(f"  agent {i}: {dist[i] / r:.2f} from goal, moved {moved / r:.2f} in {RECENT_S:g} s, obstacle "
+                     f"{wall / r:.2f}, agent {j} at {gaps[j] / r:.2f} ({dist[j] / radii[j]:.2f} from its goal), "
+                     f"within 1 r: {np.flatnonzero(gaps < r).tolist()}, θ {theta}, alone: "
+                     + ("home" if end <= sc.tolerance else f"{end / r:.2f} from goal"))
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", help="a seeded built-in class, e.g. obstacle-field")
+    ap.add_argument("agents", type=int)
+    ap.add_argument("runs", nargs="+", help="METHOD:SEED, e.g. adaptive:232")
+    ap.add_argument("--preset", default="roundabout")
+    args = ap.parse_args()
+    for run in args.runs:
+        method, _, seed = run.rpartition(":")
+        if not method or not seed.isdigit():
+            ap.error(f"a run is METHOD:SEED (e.g. adaptive:232). Got {run!r}")
+        print("\n".join(stuck(args.scenario, args.agents, method, int(seed), args.preset)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
