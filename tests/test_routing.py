@@ -264,7 +264,7 @@ def test_an_agent_just_short_of_a_goal_beside_a_closed_gap_is_routed_to_it(scale
     """A goal just outside a closed gap's clearance, the agent between it and the gap (where no cell of the route
     is free): the routed goal leads to the goal, and at the goal it is the goal.  The field's differences next to
     the goal straddle the distance's apex; one-sided next to the blocked cells they pointed away from it (measured
-    in an obstacle field: an agent 0.34 radii short of its goal routed away from it, stood there 100 s)."""
+    in an obstacle field: an agent 0.34 radii short of its goal routed away from it, stood there 95 s)."""
     r = scale
     ox, orad = _fence(r)
     top = float(ox[:, 1].max() + orad.max())

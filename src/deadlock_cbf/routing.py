@@ -34,7 +34,7 @@ roundoff — and on the far side it led the agent on into the gap (an obstacle f
 Within the field's zero sphere about the goal (one cell) g̃_i = g_i, and there the field's gradient is the exact one,
 (c − g)/‖c − g‖: differences across the distance's apex point anywhere, and one-sided beside a blocked cell they
 pointed away from the goal (an obstacle field: an agent 0.34 radii short of its goal, the cells between it and the
-goal within ρ_g r of a filler, was routed away from it and stood there 100 s).
+goal within ρ_g r of a filler, was routed away from it and stood there 95 s).
 Shapes: agent axis first, x (N, d) with d = 2 or 3, lengths in the scenario's unit.
 """
 
@@ -130,7 +130,7 @@ class _Field:
             # inside the sphere the value is the distance itself: its gradient exactly, (c − g)/‖c − g‖ — the
             # differences straddle the cone's apex there, and one-sided next to a blocked cell they point away from
             # the goal (measured: an agent 0.34 r below its goal, the cells between within ρ_g r of a filler, was
-            # routed away from it and stood there 100 s)
+            # routed away from it and stood there 95 s)
             inside = phi <= 0
             offset = np.stack([c[inside] - gk for c, gk in zip(centres, g)], axis=-1)
             norm = np.linalg.norm(offset, axis=-1, keepdims=True)
