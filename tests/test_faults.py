@@ -58,6 +58,34 @@ def test_a_faulted_step_senses_once_and_evolves_as_sensing_anew():
     np.testing.assert_array_equal(runs[0], simulate(sc, controller, steps=60, faults=faults).x[1:])
 
 
+def test_a_silent_sender_is_sensed_as_an_obstacle_at_rest():
+    """A robot that dies goes silent; after ``stale_after`` steps without a broadcast the others sense it as an
+    obstacle at rest (static, velocity 0), as the runtime's neighbour table does — and not before; a robot that
+    does not cooperate is a moving obstacle throughout. The waiting each agent sends reads the same view."""
+    from deadlock_cbf.faults import Channel
+    from deadlock_cbf.simulator import World, _sense, advance, initial_state
+
+    sc = builtin("circle-swap", 6).perturbed(2)
+    controller = Controller("adaptive", Params(formulation="roundabout", sensing_radius=30.0, u_max=6.0))
+    stale, dies = 7, 20
+    faults = Faults(dropout={2: dies}, noncooperative={4: "straight"}, stale_after=stale, seed=1)
+    world = World.of([sc], controller.params.route)
+    state, channel = initial_state(sc, controller), Channel(faults, sc.n_agents, sc.dim)
+    for i in range(dies + stale + 2):
+        state, _ = advance(world, state, controller, channel, i)
+        obs, nb, _ = _sense(world, controller.params.sensing_radius, state.t, state.x, state.Q, state.u_last)
+        seen = channel.senders(obs, nb, channel.applied)
+        for observer in range(sc.n_agents):
+            for slot in np.flatnonzero(nb[observer] >= 0):
+                j = nb[observer, slot]
+                silent = j == 2 and i >= dies + stale
+                assert seen.other_static[observer, slot] == (silent or j == 4), (i, observer, j)
+                if silent:
+                    assert not seen.other_u[observer, slot].any()
+                if j == 4:
+                    np.testing.assert_array_equal(seen.other_u[observer, slot], channel.applied[4])
+
+
 @pytest.mark.parametrize("faults", [
     Faults(sensing_noise=0.1, seed=3),  # 5 % of the radius
     Faults(delay=5, loss=0.3, seed=4),

@@ -10,7 +10,9 @@ broadcast velocity and risk) go through a :class:`Channel`; its own state is exa
   simulator refuses less.
 * ``delay`` k [steps]: broadcasts arrive k steps late.  ``loss`` p: each broadcast is lost with probability p (for
   every receiver); the receivers keep the last one that arrived.  A sender silent for more than ``stale_after``
-  steps counts as not broadcasting: velocity 0 (its risk stays the last received).
+  steps counts as not broadcasting: it is sensed as an obstacle at rest — full responsibility, velocity 0, and it
+  confines an agent beside it (``formulations.sense.confined``) — as the runtime's neighbour table makes a silent
+  neighbour a static obstacle at its last position (its risk stays the last received).
 * ``dropout`` {agent: step}: from that step on the agent stops (u = 0) and broadcasts nothing; the others still
   sense its disc.
 * ``noncooperative`` {agent: behaviour}: the agent ignores the others — ``"straight"`` heads to its goal at
@@ -107,6 +109,7 @@ class Channel:
         self.received_pressed = np.zeros(n, dtype=bool)  #: the senders' "pressed" flags (their last fallback)
         self.received_applied = np.zeros((n, d))  #: the velocities pressed senders applied
         self.age = np.zeros(n, dtype=np.int64)
+        self.silent = np.zeros(n, dtype=bool)  #: senders silent for more than ``stale_after`` steps
         self.uncontrolled = np.zeros(n, dtype=bool)
         self.uncontrolled[list(faults.noncooperative)] = True
         self.first_u: Array | None = None
@@ -132,21 +135,32 @@ class Channel:
             self.received_pressed[arrived], self.received_applied[arrived] = pressed[arrived], applied[arrived]
             self.received_waiting[arrived] = waiting[arrived]
         self.age = np.where(arrived, 0, self.age + 1)
-        stale = self.age > self.f.stale_after
+        self.silent = stale = self.age > self.f.stale_after
         self.received_u[stale], self.received_pressed[stale], self.received_waiting[stale] = 0.0, False, 0.0
 
-    def observe(self, obs: ObservationBatch, agents: NDArray[np.int_], true_u: Array) -> ObservationBatch:
-        """Each observation with the faults applied: noisy centres, the margin, received broadcasts, and
-        non-cooperative neighbours as moving obstacles with their true velocity."""
+    def senders(self, obs: ObservationBatch, agents: NDArray[np.int_], true_u: Array) -> ObservationBatch:
+        """``obs`` with each sensed agent as the channel makes it: its received velocity, a non-cooperative one as
+        a moving obstacle with its true velocity, a silent one as an obstacle at rest.  ``agents`` (N, K) the
+        sensed agents' indices (−1: none), ``true_u`` (N, d) the velocities applied at the last step."""
         kn = agents.shape[1]
         slot = agents >= 0
-        other_u, other_risk, static = obs.other_u.copy(), obs.other_risk.copy(), obs.other_static.copy()
+        other_u, static = obs.other_u.copy(), obs.other_static.copy()
         idx = agents[slot]
         other_u[:, :kn][slot] = np.where(self.uncontrolled[idx, None], true_u[idx], self.received_u[idx])
+        static[:, :kn][slot] = self.uncontrolled[idx] | self.silent[idx]
+        return replace(obs, other_u=other_u, other_static=static)
+
+    def observe(self, obs: ObservationBatch, agents: NDArray[np.int_], true_u: Array) -> ObservationBatch:
+        """Each observation with the faults applied: noisy centres, the margin, received broadcasts, and the
+        senders as :meth:`senders` makes them."""
+        kn = agents.shape[1]
+        slot = agents >= 0
+        obs = self.senders(obs, agents, true_u)
+        other_u, other_risk, static = obs.other_u, obs.other_risk.copy(), obs.other_static
+        idx = agents[slot]
         other_risk[:, :kn][slot] = self.received_risk[idx]
         other_waiting = obs.waiting_array().copy()
         other_waiting[:, :kn][slot] = self.received_waiting[idx]
-        static[:, :kn][slot] = self.uncontrolled[idx]
         other_x = obs.other_x
         b = self.f.sensing_noise
         if b > 0:

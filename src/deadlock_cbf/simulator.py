@@ -238,8 +238,8 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     if channel is not None:
         soft = controller.formulation.soft_fallback
         sensed = _sense(world, p.sensing_radius, state.t + dt, x, Q, u_broadcast)  # what each senses at t + dt
-        channel.send(u_broadcast, cmd.risk, cmd.fallback if soft else None, cmd.u,
-                     controller.waiting(sensed[0], validate=False))
+        channel.send(u_broadcast, cmd.risk, cmd.fallback if soft else None, cmd.u,  # waiting: silent senders confine
+                     controller.waiting(channel.senders(sensed[0], sensed[1], cmd.u), validate=False))
         channel.sensed = (x, sensed)  # the next step's observation: sensed once
     return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=u_broadcast, pose=pose, u_applied=cmd.u,
                     vw=vw, pressed=cmd.fallback.copy() if controller.formulation.soft_fallback else None), cmd
