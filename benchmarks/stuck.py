@@ -23,6 +23,17 @@ from deadlock_cbf.scenarios import Scenario
 RECENT_S = 30.0  #: the window [s] over which "moved" is measured
 
 
+def _clear(x: np.ndarray, r: float, sc: Scenario) -> np.ndarray:
+    """x (d,) moved out of the obstacles it touches by a rounding error (an overlap below 1e-6 r: the barrier keeps
+    h ≥ 0 up to roundoff, and a scenario refuses any overlap at its start)."""
+    for c, rc in zip(sc.obstacles_x, sc.obstacles_r):
+        away = x - c
+        dist = float(np.linalg.norm(away))
+        if 0.0 < dist < rc + r and rc + r - dist < 1e-6 * r:
+            x = c + away * ((rc + r) * (1.0 + 1e-12) / dist)
+    return x
+
+
 def stuck(name: str, agents: int, method: str, seed: int, preset: str) -> list[str]:
     """One line per agent not home at the end of the seeded run of the class ``name``."""
     sc = builtin(name, agents, seed=seed)
@@ -40,7 +51,7 @@ def stuck(name: str, agents: int, method: str, seed: int, preset: str) -> list[s
         j = int(np.argmin(gaps))
         wall = (np.linalg.norm(sc.obstacles_x - x[-1, i], axis=1) - sc.obstacles_r - r).min() \
             if len(sc.obstacles_r) else np.inf
-        alone = Scenario(name="alone", starts=x[-1, i][None], goals=goals[i][None], radii=radii[i:i + 1],
+        alone = Scenario(name="alone", starts=_clear(x[-1, i], r, sc)[None], goals=goals[i][None], radii=radii[i:i + 1],
                          obstacles_x=sc.obstacles_x, obstacles_r=sc.obstacles_r, steps=1200, params=dict(sc.params))
         end = np.linalg.norm(simulate(alone, Controller(method, params), stop_when_settled=True).x[-1, 0] - goals[i])
         theta = "-" if traj.theta is None else f"{traj.theta[-1, i]:+.2f}"

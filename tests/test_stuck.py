@@ -1,0 +1,31 @@
+"""``benchmarks/stuck.py``: each agent not home at the end of a seeded run, and whether it gets home alone."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "stuck.py"
+spec = importlib.util.spec_from_file_location("stuck", SCRIPT)
+stuck = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+spec.loader.exec_module(stuck)  # type: ignore[union-attr]
+
+
+def test_two_agents_head_on_in_a_gap_are_held_by_each_other_not_trapped_alone():
+    """Plain CLF-CBF stops two agents head-on in a one-agent gap (a many-agent hold): both are reported, each
+    pressed on the other, not moving, and each gets home alone from where it stands."""
+    lines = stuck.stuck("gap", 2, "clf-cbf", 3, "roundabout")
+    assert lines[0] == "clf-cbf 3: 2 of 2 not home"
+    for i, line in enumerate(lines[1:]):
+        other = 1 - i
+        assert line.startswith(f"  agent {i}: ") and f"agent {other} at " in line and f"within 1 r: [{other}]" in line
+        moved = float(re.search(r"moved ([0-9.]+) in 30 s", line).group(1))  # type: ignore[union-attr]
+        assert moved < 0.01 and line.endswith("alone: home")
+
+
+def test_a_run_that_is_not_method_colon_seed_is_a_clear_error():
+    out = subprocess.run([sys.executable, str(SCRIPT), "gap", "2", "adaptive-3"], capture_output=True, text=True)
+    assert out.returncode == 2 and "a run is METHOD:SEED (e.g. adaptive:232). Got 'adaptive-3'" in out.stderr
