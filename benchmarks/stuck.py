@@ -3,6 +3,10 @@ alone from where it stands (same map, same method) — a single-agent trap (a ro
 many-agent one.
 
     python benchmarks/stuck.py obstacle-field 20 adaptive:232 deadlock-resolution:217 [--preset roundabout]
+    python benchmarks/stuck.py --results out/screen/results.csv [--only "obstacle field"]
+
+The second form goes through every run of a sweep's ``results.csv`` that did not bring every agent home (runs of a
+seeded built-in class with no parameter overrides; others are named and left out), with the sweep's step budget.
 
 Per run and agent not home: its distance to its goal [radii], how far it moved over the last 30 s [radii] (a limit
 cycle moves, a jam does not), the gap from its surface to the nearest obstacle and to the nearest agent [radii],
@@ -13,6 +17,9 @@ its goal after a run alone from where it stood (``home alone`` when within the g
 from __future__ import annotations
 
 import argparse
+import ast
+import csv
+from pathlib import Path
 
 import numpy as np
 
@@ -34,11 +41,12 @@ def _clear(x: np.ndarray, r: float, sc: Scenario) -> np.ndarray:
     return x
 
 
-def stuck(name: str, agents: int, method: str, seed: int, preset: str) -> list[str]:
-    """One line per agent not home at the end of the seeded run of the class ``name``."""
+def stuck(name: str, agents: int, method: str, seed: int, preset: str, steps: int | None = None) -> list[str]:
+    """One line per agent not home at the end of the seeded run of the class ``name`` (``steps``: its budget,
+    default the class's)."""
     sc = builtin(name, agents, seed=seed)
     params, _ = resolve_params(sc, preset, {})
-    traj = simulate(sc, Controller(method, params))
+    traj = simulate(sc, Controller(method, params), steps=steps)
     x, goals, radii = np.asarray(traj.x), sc.goals, sc.radii
     dist = np.linalg.norm(x[-1] - goals, axis=1)
     recent = max(1, int(round(RECENT_S / sc.dt)))
@@ -62,13 +70,42 @@ def stuck(name: str, agents: int, method: str, seed: int, preset: str) -> list[s
     return lines
 
 
+def from_results(path: Path, only: str | None) -> list[str]:
+    """Every run of a sweep's results.csv not home (label containing ``only``), as :func:`stuck` reports it."""
+    lines = []
+    with path.open(newline="") as fh:
+        for row in csv.DictReader(fh):
+            if row["reached"] == "True" or (only and only not in row["label"]):
+                continue
+            spec, overrides = ast.literal_eval(row["scenario"]), ast.literal_eval(row["params"] or "{}")
+            if set(spec) - {"builtin", "agents"} or overrides or row["seed"] in ("", "None"):
+                lines.append(f"{row['label']} {row['method']} {row['seed']}: left out (not a seeded class with "
+                             f"defaults: {spec}, {overrides})")
+                continue
+            lines.append(f"== {row['label']}")
+            lines += stuck(spec["builtin"], int(spec.get("agents", 0)) or None, row["method"], int(row["seed"]),
+                           row["preset"], int(row["budget"]))
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("scenario", help="a seeded built-in class, e.g. obstacle-field")
-    ap.add_argument("agents", type=int)
-    ap.add_argument("runs", nargs="+", help="METHOD:SEED, e.g. adaptive:232")
+    ap.add_argument("scenario", nargs="?", help="a seeded built-in class, e.g. obstacle-field")
+    ap.add_argument("agents", nargs="?", type=int)
+    ap.add_argument("runs", nargs="*", help="METHOD:SEED, e.g. adaptive:232")
     ap.add_argument("--preset", default="roundabout")
+    ap.add_argument("--results", type=Path, help="a sweep's results.csv: every run in it not home")
+    ap.add_argument("--only", help="with --results: the runs whose label contains this text")
     args = ap.parse_args()
+    if args.results is not None:
+        if args.scenario is not None:
+            ap.error("give either --results or SCENARIO AGENTS METHOD:SEED …, not both")
+        if not args.results.is_file():
+            ap.error(f"--results {str(args.results)!r} is not a file (a sweep folder's results.csv)")
+        print("\n".join(from_results(args.results, args.only)), flush=True)
+        return
+    if args.scenario is None or args.agents is None or not args.runs:
+        ap.error("give SCENARIO AGENTS METHOD:SEED … (e.g. obstacle-field 20 adaptive:232) or --results FILE")
     for run in args.runs:
         method, _, seed = run.rpartition(":")
         if not method or not seed.isdigit():

@@ -29,3 +29,21 @@ def test_two_agents_head_on_in_a_gap_are_held_by_each_other_not_trapped_alone():
 def test_a_run_that_is_not_method_colon_seed_is_a_clear_error():
     out = subprocess.run([sys.executable, str(SCRIPT), "gap", "2", "adaptive-3"], capture_output=True, text=True)
     assert out.returncode == 2 and "a run is METHOD:SEED (e.g. adaptive:232). Got 'adaptive-3'" in out.stderr
+
+
+def test_a_sweeps_runs_not_home_are_gone_through_with_their_budget(tmp_path):
+    """``--results``: every run of a results.csv not home, with the sweep's step budget; runs home are skipped,
+    runs that are not a seeded class with defaults are named and left out."""
+    fields = ["label", "scenario", "method", "preset", "params", "seed", "budget", "reached"]
+    rows = [["gap N=2", "{'builtin': 'gap', 'agents': 2}", "clf-cbf", "roundabout", "{}", "3", "400", "False"],
+            ["gap N=2", "{'builtin': 'gap', 'agents': 2}", "adaptive", "roundabout", "{}", "3", "400", "True"],
+            ["gap N=2 fast", "{'builtin': 'gap', 'agents': 2}", "clf-cbf", "roundabout", "{'gamma': 2.0}", "3",
+             "400", "False"]]
+    path = tmp_path / "results.csv"
+    path.write_text("\n".join(",".join(f'"{v}"' for v in row) for row in [fields, *rows]) + "\n")
+    lines = stuck.from_results(path, None)
+    assert lines[:2] == ["== gap N=2", "clf-cbf 3: 2 of 2 not home"]
+    assert all("adaptive" not in line for line in lines)
+    assert lines[-1].startswith("gap N=2 fast clf-cbf 3: left out") and "'gamma': 2.0" in lines[-1]
+    assert len(lines) == 5  # the header, two agents, the left-out run
+    assert stuck.from_results(path, "fast") == lines[-1:]
