@@ -60,7 +60,8 @@ def stuck(name: str, agents: int, method: str, seed: int, preset: str, steps: in
         wall = (np.linalg.norm(sc.obstacles_x - x[-1, i], axis=1) - sc.obstacles_r - r).min() \
             if len(sc.obstacles_r) else np.inf
         alone = Scenario(name="alone", starts=_clear(x[-1, i], r, sc)[None], goals=goals[i][None], radii=radii[i:i + 1],
-                         obstacles_x=sc.obstacles_x, obstacles_r=sc.obstacles_r, steps=1200, params=dict(sc.params))
+                         obstacles_x=sc.obstacles_x, obstacles_r=sc.obstacles_r, steps=1200, params=dict(sc.params),
+                         goal_tolerance=sc.tolerance)  # the run's own (¼ of its smallest radius by default)
         end = np.linalg.norm(simulate(alone, Controller(method, params), stop_when_settled=True).x[-1, 0] - goals[i])
         theta = "-" if traj.theta is None else f"{traj.theta[-1, i]:+.2f}"
         lines.append(f"  agent {i}: {dist[i] / r:.2f} from goal, moved {moved / r:.2f} in {RECENT_S:g} s, obstacle "
