@@ -156,7 +156,7 @@ class Channel:
         kn = agents.shape[1]
         slot = agents >= 0
         obs = self.senders(obs, agents, true_u)
-        other_u, other_risk, static = obs.other_u, obs.other_risk.copy(), obs.other_static
+        other_risk = obs.other_risk.copy()
         idx = agents[slot]
         other_risk[:, :kn][slot] = self.received_risk[idx]
         other_waiting = obs.waiting_array().copy()
@@ -168,8 +168,7 @@ class Channel:
             e = self.rng.normal(size=(n, k, d))
             e *= (b * self.rng.uniform(size=(n, k, 1)) ** (1.0 / d)) / np.linalg.norm(e, axis=-1, keepdims=True)
             other_x = other_x + np.where(obs.mask[..., None], e, 0.0)
-        return replace(obs, other_x=other_x, other_u=other_u, other_risk=other_risk, other_static=static,
-                       other_waiting=other_waiting)
+        return replace(obs, other_x=other_x, other_risk=other_risk, other_waiting=other_waiting)
 
     def override(self, u: Array, x: Array, goals: Array, step: int, dt: float) -> Array:
         """The commands actually applied: dead agents stop, non-cooperative agents follow their behaviour."""
