@@ -31,15 +31,17 @@ from .errors import InvalidParameterError
 #: the three methods of the paper: plain CLF-CBF, always-on resolution (Reis et al.), the adaptive switch (Eq. 20)
 METHODS: tuple[str, ...] = ("clf-cbf", "deadlock-resolution", "adaptive")
 
-__all__ = ["Params", "preset", "PRESETS", "DEFAULT_PRESET", "PARAM_DOCS"]
+__all__ = ["Params", "preset", "PRESETS", "DEFAULT_PRESET", "PARAM_DOCS", "LENGTH_POWER", "scaled_params"]
 
 # name -> (symbol, unit, meaning).  The single source of the parameter documentation (README, CLI help).
 PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "gamma": ("γ", "1/s", "CLF decay rate, γ(V) = γ·V (Eq. 7, 20a)"),
     "alpha": ("α", "1/s", "CBF rate, α(h) = α·h (Eq. 7, 17, 20b)"),
     "beta": ("β", "1/s", "auxiliary CBF rate, β(h_D) = β·h_D (Eq. 20c)"),
-    "p": ("p", "-", "weight of the CLF slack δ² in the cost (Eq. 7, 20)"),
-    "q": ("q", "(length/rad)²", "weight of the rotation rate ‖ω‖² in the cost (Eq. 20)"),
+    "p": ("p", "1/length² | -", "weight of the CLF slack δ² in the cost (Eq. 7, 20); the paper's δ relaxes V̇ of V = "
+          "‖x − g‖² [length²/s], the roundabout's of V/r_i"),
+    "q": ("q", "(length/rad)² | -", "weight of the rotation rate ‖ω‖² in the cost (Eq. 20); the roundabout weighs it "
+          "by r_i² (scale-free)"),
     "epsilon": ("ε", "length⁴", "collinearity threshold in h_D = ψ(h)(D − ε) (Eq. 15)"),
     "psi_width": ("σ", "length²", "width of ψ(h) = exp(−(h/σ)²) (Eq. 15)"),
     "psi_min": ("ψ_min", "-", "an auxiliary row is dropped where ψ(h) ≤ ψ_min"),
@@ -77,6 +79,35 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "clf_mode": ("-", "-", '"slack": the CLF row with slack δ in the QP (Eq. 20a); "track": the optimum of the CLF '
                  'row alone is a nominal command the barrier rows filter — smooth, slower in crowds'),
 }
+
+#: the power of length in the unit of each parameter that has one, (roundabout, paper) — they differ where the
+#: roundabout divides by the radius (V/r_i, q r_i², the risk over (r_i + r_j)²: :data:`PARAM_DOCS`' units
+#: "paper | roundabout");
+#: :func:`scaled_params` multiplies a value by factor**power
+LENGTH_POWER: dict[str, tuple[int, int]] = {
+    "sensing_radius": (1, 1), "u_max": (1, 1), "margin": (1, 1), "rotation_center": (1, 1),
+    "epsilon": (4, 4), "psi_width": (2, 2), "phi": (2, 2),
+    "p": (0, -2), "q": (0, 2), "c": (0, 2), "steepness": (0, -2),
+}
+
+
+def scaled_params(params: Mapping[str, Any], factor: float, formulation: str) -> dict[str, Any]:
+    """``params`` (parameter overrides, by name) for lengths × ``factor``: each value with a length in its unit
+    multiplied by factor**power (:data:`LENGTH_POWER`, by ``formulation``); None stays None, the rest is unchanged.
+    The same controller then makes the same motion × factor (scale-invariance tests)."""
+    if formulation not in ("roundabout", "paper"):
+        raise InvalidParameterError(f"formulation must be 'roundabout' or 'paper'. Got {formulation!r}")
+    out = dict(params)
+    for name, powers in LENGTH_POWER.items():
+        value = out.get(name)
+        if value is None:
+            continue
+        power = powers[formulation == "paper"]
+        if power:
+            out[name] = [float(v) * factor ** power for v in value] if name == "rotation_center" else \
+                value * factor ** power
+    return out
+
 
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
              "kappa_theta", "risk_tau", "goal_gate", "wait_gate", "escape_angle", "stall_speed", "activation_range",

@@ -45,7 +45,7 @@ from scipy.spatial.transform import Rotation
 from .errors import ImpossibleTaskWarning, ScenarioError
 from .limits import Limits
 from .movers import Mover
-from .params import Params, preset
+from .params import DEFAULT_PRESET, Params, preset, scaled_params
 from .robots import PROFILES, robots_of
 
 __all__ = ["Scenario", "DYNAMICS", "MAPPINGS"]
@@ -284,15 +284,36 @@ class Scenario:
         return base
 
     def scaled(self, factor: float) -> Scenario:
-        """The same scenario with every length multiplied by ``factor`` (e.g. 0.1: the authors' units -> metres)."""
-        if not factor > 0:
-            raise ScenarioError(f"{self.name}: a scale factor must be > 0. Got {factor!r}")
+        """The same scenario with every length multiplied by ``factor`` (e.g. 0.1: the authors' units -> metres).
+
+        Lengths in the scenario's own settings scale too: its parameter overrides by the unit of each
+        (:func:`deadlock_cbf.params.scaled_params`, for the formulation its params or its preset name, else the
+        default's), the fault model's sensing noise and non-cooperative speed, a proportional nominal's speed. Not
+        scaled: a preset's defaults (the roundabout's are scale-free; the paper's are the authors' ×10 units), a
+        callable nominal, robot profiles (in metres: ``length_unit`` is divided by ``factor`` instead).
+        """
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not (0 < factor < np.inf):
+            raise ScenarioError(f"{self.name}: a scale factor must be a finite number > 0. Got {factor!r}")
+        factor = float(factor)
         tol = None if self.goal_tolerance is None else self.goal_tolerance * factor
+        formulation = self.params.get("formulation") or self.preset or DEFAULT_PRESET
+        faults = dict(self.faults)
+        if faults.get("noncooperative"):  # its speed [length/s] scales, the default's too
+            from .faults import Faults
+
+            faults.setdefault("noncooperative_speed", Faults.noncooperative_speed)
+        for key in ("sensing_noise", "noncooperative_speed"):  # [length], [length/s] (deadlock_cbf.faults)
+            if faults.get(key) is not None:
+                faults[key] = faults[key] * factor
+        nominal = self.nominal
+        if nominal is not None and nominal.get("kind") == "proportional" and nominal.get("speed") is not None:
+            nominal = {**nominal, "speed": nominal["speed"] * factor}  # [length/s]; the gain is 1/s
         return dataclasses.replace(
             self, starts=self.starts * factor, goals=self.goals * factor, radii=self.radii * factor,
             obstacles_x=self.obstacles_x * factor, obstacles_r=self.obstacles_r * factor, goal_tolerance=tol,
             projection_distance=self.projection_distance * factor, length_unit=self.length_unit / factor,
             movers=tuple(m.transformed(np.eye(self.dim), factor) for m in self.movers),
+            params=scaled_params(self.params, factor, formulation), faults=faults, nominal=nominal,
         )
 
     def to_mapping(self) -> dict[str, Any]:
