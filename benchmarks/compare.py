@@ -1,6 +1,6 @@
 """Compare two runs of the same instances, instance by instance — how a variant is screened (docs/liveness.md).
 
-    python benchmarks/compare.py BEFORE AFTER [--flips] [--methods adaptive deadlock-resolution]
+    python benchmarks/compare.py BEFORE AFTER [--flips] [--methods adaptive deadlock-resolution] [--suffix TEXT]
 
 BEFORE and AFTER are each a sweep folder (its ``results.csv``, from ``deadlock-cbf sweep``) or an evidence file
 (``evidence.json``, from ``benchmarks/evidence.py``). Runs are matched by (class label, method, seed); for each class
@@ -9,7 +9,9 @@ slowest agent's time after / before per instance: median, geometric mean, quarti
 class move by ±30 % between neighbouring parameter values (docs/liveness.md), so a variant is judged on these
 per-instance ratios over many instances, not on one class's median time. ``--flips`` lists every run whose
 outcome changed. ORCA's rows are left out; a formulation or parameter variant other than the default
-``roundabout`` is named beside its method.
+``roundabout`` is named beside its method. ``--suffix TEXT`` compares the classes of AFTER whose labels end in
+TEXT with BEFORE's classes of the label without it (e.g. the generalization set's "gap N=2 · unicycles" with the
+hold-out's "gap N=2"), and leaves AFTER's other classes out.
 """
 
 from __future__ import annotations
@@ -54,6 +56,11 @@ def load_runs(path: str | Path) -> dict[Key, float | None]:
 def _method(method: str, variant: str) -> str:
     """The method's name, with its formulation or parameter variant where that is not the default roundabout."""
     return method if variant == "roundabout" else f"{method} ({variant})"
+
+
+def strip_suffix(runs: dict[Key, float | None], suffix: str) -> dict[Key, float | None]:
+    """The runs whose class label ends in ``suffix``, labelled without it."""
+    return {(k[0][:-len(suffix)], k[1], k[2]): t for k, t in runs.items() if suffix and k[0].endswith(suffix)}
 
 
 def compare(before: dict[Key, float | None], after: dict[Key, float | None],
@@ -110,8 +117,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("after", help="the same instances, run with the variant")
     ap.add_argument("--methods", nargs="+", help="only these methods (default: every method in both)")
     ap.add_argument("--flips", action="store_true", help="also list every run whose outcome changed")
+    ap.add_argument("--suffix", help="match AFTER's labels ending in this text to BEFORE's labels without it")
     args = ap.parse_args(argv)
     before, after = load_runs(args.before), load_runs(args.after)
+    if args.suffix is not None:
+        after = strip_suffix(after, args.suffix)
+        if not after:
+            raise SystemExit(f"compare: no class label in {args.after!r} ends in {args.suffix!r}")
     rows = compare(before, after, args.methods)
     if not rows:
         raise SystemExit(f"compare: {args.before!r} and {args.after!r} share no run (class label, method, seed)")

@@ -73,6 +73,24 @@ def test_an_evidence_file_against_a_sweep_folder_from_the_command_line(tmp_path)
     assert "orca" not in done.stdout
 
 
+def test_a_suffix_matches_a_variant_class_to_its_base(tmp_path):
+    """--suffix: AFTER's classes ending in it are compared with BEFORE's of the label without it; AFTER's other
+    classes are left out; a suffix no label has is a one-line error."""
+    _sweep(tmp_path / "base", [("gap N=2", "adaptive", "roundabout", 51, 12.0),
+                               ("gap N=3", "adaptive", "roundabout", 51, 14.0)])
+    _sweep(tmp_path / "gen", [("gap N=2 · unicycles", "adaptive", "roundabout", 51, 15.0),
+                              ("gap N=3 · scale 10", "adaptive", "roundabout", 51, 14.0),
+                              ("gap N=3", "adaptive", "roundabout", 51, 99.0)])
+    done = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "base"), str(tmp_path / "gen"),
+                           "--suffix", " · unicycles"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "| gap N=2 | adaptive | 1 → 1 of 1 | 1.250 |" in done.stdout
+    assert "gap N=3" not in done.stdout
+    bad = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "base"), str(tmp_path / "gen"),
+                          "--suffix", " · scale 3"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "no class label" in bad.stderr and "scale 3" in bad.stderr
+
+
 def test_bad_paths_and_disjoint_runs_are_one_line_errors(tmp_path):
     """A path without results, two runs that share no instance, or a file of another shape stop with a message
     naming them."""

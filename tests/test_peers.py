@@ -39,6 +39,23 @@ def test_orca_rejects_unknown_settings():
         simulate_orca(builtin("head-on"), time_horizn=3.0)
 
 
+def test_orca_radius_margin_keeps_agents_that_much_apart_and_is_validated():
+    """radius_margin m: ORCA plans with radii r(1 + m), so two agents passing head-on keep their true discs about
+    2rm apart (RVO2's single precision and its one-step lag: within a tenth of that); the metrics keep the true
+    radii."""
+    from deadlock_cbf.metrics import separations
+
+    sc = builtin("head-on")
+    plain = separations(simulate_orca(sc, steps=400))[0]
+    m = 0.37
+    wide = separations(simulate_orca(sc, steps=400, radius_margin=m))[0]
+    gap = 2 * float(sc.radii[0]) * m
+    assert abs(plain) < 0.1 * gap and wide == pytest.approx(plain + gap, rel=0.1)
+    for bad in (-0.1, float("nan"), True, "0.2"):
+        with pytest.raises(DeadlockCBFError, match="radius_margin must be a finite number >= 0"):
+            simulate_orca(sc, steps=5, radius_margin=bad)
+
+
 def test_crowd_bench_runs_both_and_reports_the_split():
     from deadlock_cbf.crowd_bench import crowd, crowd_bench, format_crowd
 

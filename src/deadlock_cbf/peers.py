@@ -7,7 +7,9 @@
 The comparison is like for like: ORCA's preferred velocity is the nominal rule of the library's CLF,
 u_ref = −(γ/2)(x − g) (what the CLF-QP commands in free flight), its speed is capped at ``speed_factor``·‖u_ref‖
 (1.5 by default), time horizon 2 s, obstacle time horizon 1 s, neighbour distance 8 radii, 12 neighbours, and disc
-obstacles become circumscribed 12-gons (so ORCA's obstacles contain ours); with ``route="geodesic"`` (the
+obstacles become circumscribed 12-gons (so ORCA's obstacles contain ours); ``radius_margin`` m (0 by default) gives
+ORCA each agent's radius as r(1 + m) — a buffer against its overlaps, measured by ``benchmarks/orca_margin.py`` —
+while the metrics keep the true radii; with ``route="geodesic"`` (the
 library's default) g is the same routed goal the library's agents steer to (:mod:`deadlock_cbf.routing`).
 ORCA lets discs overlap (it avoids
 collisions only up to its linear-program relaxation); the metrics count it.  RVO2 computes in single precision
@@ -33,7 +35,8 @@ Array = NDArray[np.float64]
 
 #: the ORCA settings of the comparison (module docstring)
 ORCA_DEFAULTS: dict[str, float] = {"gamma": 1.0, "speed_factor": 1.5, "time_horizon": 2.0, "time_horizon_obst": 1.0,
-                                   "neighbor_radii": 8.0, "max_neighbors": 12, "polygon_sides": 12}
+                                   "neighbor_radii": 8.0, "max_neighbors": 12, "polygon_sides": 12,
+                                   "radius_margin": 0.0}
 
 
 def available() -> bool:
@@ -67,6 +70,10 @@ def simulate_orca(scenario: Scenario, steps: int | None = None, route: str = "ge
     if route not in ("none", "geodesic"):
         raise DeadlockCBFError(f"route must be 'none' or 'geodesic'. Got {route!r}")
     cfg = {**ORCA_DEFAULTS, **settings}
+    margin = cfg["radius_margin"]
+    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < np.inf:
+        raise DeadlockCBFError(f"ORCA radius_margin must be a finite number >= 0 (a fraction of each radius). "
+                               f"Got {margin!r}")
     if scenario.dim != 2 or scenario.dynamics != "single_integrator":
         raise DeadlockCBFError(f"{scenario.name}: ORCA runs 2-D single integrators only "
                                f"(got d={scenario.dim}, {scenario.dynamics})")
@@ -79,7 +86,7 @@ def simulate_orca(scenario: Scenario, steps: int | None = None, route: str = "ge
     for i in range(n):
         sim.add_agent([float(v) for v in scenario.starts[i]], float(cfg["neighbor_radii"] * r[i]),
                       int(cfg["max_neighbors"]), float(cfg["time_horizon"]), float(cfg["time_horizon_obst"]),
-                      float(r[i]), 1.0)
+                      float(r[i] * (1.0 + margin)), 1.0)
     for c, rad in zip(scenario.obstacles_x, scenario.obstacles_r):
         sim.add_obstacle([list(v) for v in _polygon(c, float(rad), int(cfg["polygon_sides"]))])
     if len(scenario.obstacles_r):

@@ -1,0 +1,93 @@
+"""ORCA made not to overlap: the suite's 2-D seeded classes run with ORCA planning on radii r(1 + m), beside this
+library's `adaptive` and `deadlock-resolution` on the same instances (the README's *Side by side with ORCA*).
+
+    python benchmarks/orca_margin.py [--margins 0 0.1 0.2 0.3] [--seeds 1 2 3 4 5] [--jobs 2]
+                                     [--out docs/evidence/orca_margin.md]
+
+ORCA keeps the comparison's settings (deadlock_cbf.peers: the same nominal rule and routed goals); only its agents'
+radius grows by the fraction m, while the metrics keep the true radii. A run counts as home when every agent reaches
+its goal within the class's budget; ORCA's overlapping pairs and deepest overlap (in radii of the smaller disc) are
+those of the true discs. Our columns come from the suite's evidence file (``--evidence``, the same instances 1-5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import yaml
+from _report import write_report  # benchmarks/_report.py, beside this script
+
+from deadlock_cbf import builtin, compute_metrics
+from deadlock_cbf.peers import simulate_orca
+
+HERE = Path(__file__).resolve().parent
+
+
+def seeded_classes() -> list[tuple[str, int, str]]:
+    """(builtin, N, label) of the suite's seeded 2-D single-integrator classes (benchmarks/evidence.yaml)."""
+    spec = yaml.safe_load((HERE / "evidence.yaml").read_text())
+    block = next(b for b in spec["runs"] if any(s.get("builtin") == "dense-crowd" for s in b["scenarios"]))
+    return [(s["builtin"], s["agents"], s["label"]) for s in block["scenarios"] if s["builtin"] != "crowd-3d"]
+
+
+def orca_runs(name: str, n: int, seeds: list[int], margin: float) -> list[dict]:
+    """ORCA's metrics on each seeded instance, with radius margin ``margin``."""
+    out = []
+    for seed in seeds:
+        sc = builtin(name, n, seed)
+        m = compute_metrics(simulate_orca(sc, radius_margin=margin))
+        home = bool(m["all_reached"])
+        out.append({"home": home, "time": max(m["time_to_goal"]) if home else None, "pairs": int(m["collisions"]),
+                    "deepest": max(0.0, -float(m["min_separation"])) / float(np.min(sc.radii))})
+    return out
+
+
+def ours(evidence: Path, label: str, method: str) -> tuple[int, int, float | None]:
+    """(home, runs, median slowest time over the runs home) of ``method`` in the suite's evidence file."""
+    rows = [r for r in json.loads(evidence.read_text())["rows"]
+            if r["label"] == label and r["method"] == method and r["formulation"] == "roundabout"]
+    times = [r["time"] for r in rows if r["reached"]]
+    return len(times), len(rows), (float(np.median(times)) if times else None)
+
+
+def _cell(home: int, total: int, t: float | None, extra: str = "") -> str:
+    return f"{home}/{total}" + ("" if t is None else f", {t:.1f} s") + extra
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.1, 0.2, 0.3])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
+    ap.add_argument("--evidence", type=Path, default=HERE.parent / "docs" / "evidence" / "evidence.json")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--out", default="docs/evidence/orca_margin.md")
+    args = ap.parse_args()
+    head = ["class", "adaptive", "deadlock-resolution", *(f"ORCA, m = {m:g}" for m in args.margins)]
+    lines = ["Home / runs, median time to goal of the slowest agent over the runs home; ORCA: pairs of discs that "
+             "overlapped, deepest overlap in radii (instances " + ", ".join(map(str, args.seeds)) + "):", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    classes = seeded_classes()
+    with ProcessPoolExecutor(args.jobs) as pool:
+        futures = {(name, margin): pool.submit(orca_runs, name, n, args.seeds, margin)
+                   for name, n, _ in classes for margin in args.margins}
+        done = {key: f.result() for key, f in futures.items()}
+        print(f"orca_margin: {len(done)} cases run", file=sys.stderr)
+    for name, _n, label in classes:
+        cells = [_cell(*ours(args.evidence, label, method)) for method in ("adaptive", "deadlock-resolution")]
+        for margin in args.margins:
+            runs = done[(name, margin)]
+            times = [r["time"] for r in runs if r["home"]]
+            pairs, deepest = sum(r["pairs"] for r in runs), max(r["deepest"] for r in runs)
+            extra = f"; {pairs} pairs, {deepest:.2f}" if pairs else "; none overlap"
+            cells.append(_cell(len(times), len(runs), float(np.median(times)) if times else None, extra))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    write_report(args.out, lines)
+
+
+if __name__ == "__main__":
+    main()

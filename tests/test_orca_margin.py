@@ -1,0 +1,43 @@
+"""``benchmarks/orca_margin.py``: ORCA planning on inflated radii, beside this library's evidence."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("pyrvo")
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "orca_margin.py"
+sys.path.insert(0, str(SCRIPT.parent))  # its _report helper
+spec = importlib.util.spec_from_file_location("orca_margin", SCRIPT)
+orca_margin = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+spec.loader.exec_module(orca_margin)  # type: ignore[union-attr]
+
+
+def test_the_classes_are_the_suites_2d_seeded_ones():
+    classes = orca_margin.seeded_classes()
+    names = {name for name, _, _ in classes}
+    assert "crowd-3d" not in names and {"gap", "intersection", "obstacle-field", "dense-crowd"} <= names
+    assert len(classes) == 13 and all(isinstance(n, int) for _, n, _ in classes)
+
+
+def test_a_margin_slows_orca_and_closes_a_gap_that_fits_the_true_disc():
+    """Two agents head-on through a one-agent gap: with a margin of 0.2 radii ORCA still gets both home, later; with
+    0.3 the inflated disc no longer fits the gap and they are not home in the budget — what a buffer costs ORCA."""
+    (plain,), (some,), (more,) = (orca_margin.orca_runs("gap", 2, [1], m) for m in (0.0, 0.2, 0.3))
+    assert plain["home"] and some["home"] and some["time"] > plain["time"] and some["pairs"] == 0
+    assert not more["home"] and more["time"] is None
+
+
+def test_our_columns_come_from_the_evidence_file(tmp_path):
+    rows = [{"label": "gap N=2", "formulation": "roundabout", "method": "adaptive", "seed": s, "reached": t is not None,
+             "time": t} for s, t in [(1, 12.0), (2, None), (3, 14.0)]]
+    rows.append({**rows[0], "formulation": "paper", "time": 99.0})
+    path = tmp_path / "evidence.json"
+    path.write_text(json.dumps({"rows": rows}))
+    assert orca_margin.ours(path, "gap N=2", "adaptive") == (2, 3, 13.0)
+    assert orca_margin.ours(path, "gap N=2", "deadlock-resolution") == (0, 0, None)
