@@ -59,34 +59,42 @@ def _cell(home: int, total: int, t: float | None, extra: str = "") -> str:
     return f"{home}/{total}" + ("" if t is None else f", {t:.1f} s") + extra
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.1, 0.2, 0.3])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
-    ap.add_argument("--evidence", type=Path, default=HERE.parent / "docs" / "evidence" / "evidence.json")
-    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
-    ap.add_argument("--out", default="docs/evidence/orca_margin.md")
-    args = ap.parse_args()
-    head = ["class", "adaptive", "deadlock-resolution", *(f"ORCA, m = {m:g}" for m in args.margins)]
+def table(classes: list[tuple[str, int, str]], margins: list[float], seeds: list[int], evidence: Path,
+          jobs: int = 2) -> list[str]:
+    """The report's Markdown lines: a row per class (builtin, N, label), our two methods, then ORCA per margin
+    (``jobs`` worker processes; 1: in this process)."""
+    cases = [(name, n, margin) for name, n, _ in classes for margin in margins]
+    if jobs > 1:
+        with ProcessPoolExecutor(jobs) as pool:
+            done = dict(zip(cases, pool.map(orca_runs, *zip(*((c[0], c[1], seeds, c[2]) for c in cases)))))
+    else:
+        done = {c: orca_runs(c[0], c[1], seeds, c[2]) for c in cases}
+    print(f"orca_margin: {len(done)} cases run", file=sys.stderr)
+    head = ["class", "adaptive", "deadlock-resolution", *(f"ORCA, m = {m:g}" for m in margins)]
     lines = ["Home / runs, median time to goal of the slowest agent over the runs home; ORCA: pairs of discs that "
-             "overlapped, deepest overlap in radii (instances " + ", ".join(map(str, args.seeds)) + "):", "",
+             "overlapped, deepest overlap in radii (instances " + ", ".join(map(str, seeds)) + "):", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    classes = seeded_classes()
-    with ProcessPoolExecutor(args.jobs) as pool:
-        futures = {(name, margin): pool.submit(orca_runs, name, n, args.seeds, margin)
-                   for name, n, _ in classes for margin in args.margins}
-        done = {key: f.result() for key, f in futures.items()}
-        print(f"orca_margin: {len(done)} cases run", file=sys.stderr)
-    for name, _n, label in classes:
-        cells = [_cell(*ours(args.evidence, label, method)) for method in ("adaptive", "deadlock-resolution")]
-        for margin in args.margins:
-            runs = done[(name, margin)]
+    for name, n, label in classes:
+        cells = [_cell(*ours(evidence, label, method)) for method in ("adaptive", "deadlock-resolution")]
+        for margin in margins:
+            runs = done[(name, n, margin)]
             times = [r["time"] for r in runs if r["home"]]
             pairs, deepest = sum(r["pairs"] for r in runs), max(r["deepest"] for r in runs)
             extra = f"; {pairs} pairs, {deepest:.2f}" if pairs else "; none overlap"
             cells.append(_cell(len(times), len(runs), float(np.median(times)) if times else None, extra))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    write_report(args.out, lines)
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.1, 0.2, 0.3])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
+    ap.add_argument("--evidence", type=Path, default=HERE.parent / "docs" / "evidence" / "evidence.json")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (1: in this process)")
+    ap.add_argument("--out", default="docs/evidence/orca_margin.md")
+    args = ap.parse_args()
+    write_report(args.out, table(seeded_classes(), args.margins, args.seeds, args.evidence, args.jobs))
 
 
 if __name__ == "__main__":

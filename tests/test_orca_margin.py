@@ -41,3 +41,15 @@ def test_our_columns_come_from_the_evidence_file(tmp_path):
     path.write_text(json.dumps({"rows": rows}))
     assert orca_margin.ours(path, "gap N=2", "adaptive") == (2, 3, 13.0)
     assert orca_margin.ours(path, "gap N=2", "deadlock-resolution") == (0, 0, None)
+
+
+def test_the_table_has_a_row_per_class_even_of_one_builtin(tmp_path, monkeypatch):
+    """Classes of one builtin at different N (gap N = 2 and 3) are separate rows with their own ORCA runs."""
+    monkeypatch.setattr(orca_margin, "orca_runs", lambda name, n, seeds, margin: [
+        {"home": True, "time": 10.0 * n + margin, "pairs": int(margin > 0), "deepest": 0.1 * margin}])
+    path = tmp_path / "evidence.json"
+    path.write_text(json.dumps({"rows": [{"label": "gap N=2", "formulation": "roundabout", "method": "adaptive",
+                                          "seed": 1, "reached": True, "time": 12.0}]}))
+    lines = orca_margin.table([("gap", 2, "gap N=2"), ("gap", 3, "gap N=3")], [0.0, 0.5], [1], path, jobs=1)
+    assert lines[-2] == "| gap N=2 | 1/1, 12.0 s | 0/0 | 1/1, 20.0 s; none overlap | 1/1, 20.5 s; 1 pairs, 0.05 |"
+    assert lines[-1] == "| gap N=3 | 0/0 | 0/0 | 1/1, 30.0 s; none overlap | 1/1, 30.5 s; 1 pairs, 0.05 |"
