@@ -3,15 +3,18 @@ alone from where it stands (same map, same method) — a single-agent trap (a ro
 many-agent one.
 
     python benchmarks/stuck.py obstacle-field 20 adaptive:232 deadlock-resolution:217 [--preset roundabout]
+                               [--dynamics unicycle] [--scale 0.1]
     python benchmarks/stuck.py --results out/screen/results.csv [--only "obstacle field"]
 
 The second form goes through every run of a sweep's ``results.csv`` that did not bring every agent home (runs of a
-seeded built-in class with no parameter overrides; others are named and left out), with the sweep's step budget.
+seeded built-in class with no parameter overrides, at any scale and dynamics; others are named and left out), with
+the sweep's step budget.
 
 Per run and agent not home: its distance to its goal [radii], how far it moved over the last 30 s [radii] (a limit
 cycle moves, a jam does not), the gap from its surface to the nearest obstacle and to the nearest agent [radii],
 that agent's distance to its own goal, the agents within one radius, its rotation angle θ [rad] and its distance to
-its goal after a run alone from where it stood (``home alone`` when within the goal tolerance).
+its goal after a run alone from where it stood (``home alone`` when within the goal tolerance; a unicycle from its
+pose). Radii are the controller's (a unicycle's body radius plus its projection distance).
 """
 
 from __future__ import annotations
@@ -19,13 +22,15 @@ from __future__ import annotations
 import argparse
 import ast
 import csv
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
-from deadlock_cbf import Controller, builtin, simulate
+from deadlock_cbf import Controller, simulate
 from deadlock_cbf.runner import resolve_params
 from deadlock_cbf.scenarios import Scenario
+from deadlock_cbf.sweep.tasks import build_scenario
 
 RECENT_S = 30.0  #: the window [s] over which "moved" is measured
 
@@ -41,13 +46,15 @@ def _clear(x: np.ndarray, r: float, sc: Scenario) -> np.ndarray:
     return x
 
 
-def stuck(name: str, agents: int, method: str, seed: int, preset: str, steps: int | None = None) -> list[str]:
+def stuck(name: str, agents: int | None, method: str, seed: int, preset: str, steps: int | None = None,
+          dynamics: str | None = None, scale: float = 1.0) -> list[str]:
     """One line per agent not home at the end of the seeded run of the class ``name`` (``steps``: its budget,
-    default the class's)."""
-    sc = builtin(name, agents, seed=seed)
+    default the class's), as a sweep builds it with ``dynamics`` and ``scale``."""
+    entry = {"builtin": name, "agents": agents, "scale": scale, **({"dynamics": dynamics} if dynamics else {})}
+    sc = build_scenario(entry, seed)
     params, _ = resolve_params(sc, preset, {})
     traj = simulate(sc, Controller(method, params), steps=steps)
-    x, goals, radii = np.asarray(traj.x), sc.goals, sc.radii
+    x, goals, radii = np.asarray(traj.x), sc.goals, sc.control_radii
     dist = np.linalg.norm(x[-1] - goals, axis=1)
     recent = max(1, int(round(RECENT_S / sc.dt)))
     lines = [f"{method} {seed}: {int((dist > sc.tolerance).sum())} of {sc.n_agents} not home"]
@@ -59,9 +66,13 @@ def stuck(name: str, agents: int, method: str, seed: int, preset: str, steps: in
         j = int(np.argmin(gaps))
         wall = (np.linalg.norm(sc.obstacles_x - x[-1, i], axis=1) - sc.obstacles_r - r).min() \
             if len(sc.obstacles_r) else np.inf
-        alone = Scenario(name="alone", starts=_clear(x[-1, i], r, sc)[None], goals=goals[i][None], radii=radii[i:i + 1],
-                         obstacles_x=sc.obstacles_x, obstacles_r=sc.obstacles_r, steps=1200, params=dict(sc.params),
-                         goal_tolerance=sc.tolerance)  # the run's own (¼ of its smallest radius by default)
+        if traj.pose is None:
+            start, heading = _clear(x[-1, i], r, sc), None
+        else:  # a unicycle restarts from its body pose
+            start, heading = _clear(traj.pose[-1, i, :2], sc.radii[i], sc), traj.pose[-1, i, 2:3]
+        alone = dataclasses.replace(sc, name="alone", starts=start[None], goals=goals[i][None], radii=sc.radii[i:i + 1],
+                                    headings=heading, steps=1200, movers=(),
+                                    goal_tolerance=sc.tolerance)  # the run's own (¼ of its smallest radius by default)
         end = np.linalg.norm(simulate(alone, Controller(method, params), stop_when_settled=True).x[-1, 0] - goals[i])
         theta = "-" if traj.theta is None else f"{traj.theta[-1, i]:+.2f}"
         lines.append(f"  agent {i}: {dist[i] / r:.2f} from goal, moved {moved / r:.2f} in {RECENT_S:g} s, obstacle "
@@ -79,13 +90,13 @@ def from_results(path: Path, only: str | None) -> list[str]:
             if row["reached"] == "True" or (only and only not in row["label"]):
                 continue
             spec, overrides = ast.literal_eval(row["scenario"]), ast.literal_eval(row["params"] or "{}")
-            if set(spec) - {"builtin", "agents"} or overrides or row["seed"] in ("", "None"):
+            if set(spec) - {"builtin", "agents", "dynamics", "scale"} or overrides or row["seed"] in ("", "None"):
                 lines.append(f"{row['label']} {row['method']} {row['seed']}: left out (not a seeded class with "
                              f"defaults: {spec}, {overrides})")
                 continue
             lines.append(f"== {row['label']}")
             lines += stuck(spec["builtin"], int(spec.get("agents", 0)) or None, row["method"], int(row["seed"]),
-                           row["preset"], int(row["budget"]))
+                           row["preset"], int(row["budget"]), spec.get("dynamics"), float(spec.get("scale", 1.0)))
     return lines
 
 
@@ -95,6 +106,8 @@ def main() -> None:
     ap.add_argument("agents", nargs="?", type=int)
     ap.add_argument("runs", nargs="*", help="METHOD:SEED, e.g. adaptive:232")
     ap.add_argument("--preset", default="roundabout")
+    ap.add_argument("--dynamics", choices=["single_integrator", "unicycle"], help="re-time the class's agents")
+    ap.add_argument("--scale", type=float, default=1.0, help="every length × this (positive)")
     ap.add_argument("--results", type=Path, help="a sweep's results.csv: every run in it not home")
     ap.add_argument("--only", help="with --results: the runs whose label contains this text")
     args = ap.parse_args()
@@ -111,7 +124,8 @@ def main() -> None:
         method, _, seed = run.rpartition(":")
         if not method or not seed.isdigit():
             ap.error(f"a run is METHOD:SEED (e.g. adaptive:232). Got {run!r}")
-        print("\n".join(stuck(args.scenario, args.agents, method, int(seed), args.preset)), flush=True)
+        print("\n".join(stuck(args.scenario, args.agents, method, int(seed), args.preset, dynamics=args.dynamics,
+                               scale=args.scale)), flush=True)
 
 
 if __name__ == "__main__":

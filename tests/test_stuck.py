@@ -8,16 +8,20 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "stuck.py"
 spec = importlib.util.spec_from_file_location("stuck", SCRIPT)
 stuck = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
 spec.loader.exec_module(stuck)  # type: ignore[union-attr]
 
 
-def test_two_agents_head_on_in_a_gap_are_held_by_each_other_not_trapped_alone():
+@pytest.mark.parametrize("dynamics, scale", [(None, 1.0), ("unicycle", 1.0), (None, 10.0)])
+def test_two_agents_head_on_in_a_gap_are_held_by_each_other_not_trapped_alone(dynamics, scale):
     """Plain CLF-CBF stops two agents head-on in a one-agent gap (a many-agent hold): both are reported, each
-    pressed on the other, not moving, and each gets home alone from where it stands."""
-    lines = stuck.stuck("gap", 2, "clf-cbf", 3, "roundabout")
+    pressed on the other, not moving, and each gets home alone from where it stands — as single integrators, as
+    unicycles (restarted alone from their poses) and with every length × 10 (reported in radii)."""
+    lines = stuck.stuck("gap", 2, "clf-cbf", 3, "roundabout", dynamics=dynamics, scale=scale)
     assert lines[0] == "clf-cbf 3: 2 of 2 not home"
     for i, line in enumerate(lines[1:]):
         other = 1 - i
