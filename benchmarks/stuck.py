@@ -111,6 +111,8 @@ def main() -> None:
     ap.add_argument("--results", type=Path, help="a sweep's results.csv: every run in it not home")
     ap.add_argument("--only", help="with --results: the runs whose label contains this text")
     args = ap.parse_args()
+    if not 0 < args.scale < np.inf:
+        ap.error(f"--scale must be a finite number > 0. Got {args.scale!r}")
     if args.results is not None:
         if args.scenario is not None:
             ap.error("give either --results or SCENARIO AGENTS METHOD:SEED …, not both")

@@ -51,3 +51,9 @@ def test_a_sweeps_runs_not_home_are_gone_through_with_their_budget(tmp_path):
     assert lines[-1].startswith("gap N=2 fast clf-cbf 3: left out") and "'gamma': 2.0" in lines[-1]
     assert len(lines) == 5  # the header, two agents, the left-out run
     assert stuck.from_results(path, "fast") == lines[-1:]
+
+
+def test_a_scale_that_is_not_positive_is_a_clear_error():
+    out = subprocess.run([sys.executable, str(SCRIPT), "gap", "2", "adaptive:3", "--scale", "-1"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "--scale must be a finite number > 0. Got -1.0" in out.stderr

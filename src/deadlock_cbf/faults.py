@@ -84,6 +84,18 @@ class Faults:
                 "seed": self.seed}
 
     @classmethod
+    def scaled_mapping(cls, data: Mapping[str, Any], factor: float) -> dict[str, Any]:
+        """A ``faults:`` mapping for lengths × ``factor``: the sensing noise [length] and the non-cooperative speed
+        [length/s] — its default too, where an agent does not cooperate — scale; steps and probabilities do not."""
+        out = dict(data)
+        if out.get("noncooperative"):
+            out.setdefault("noncooperative_speed", cls.noncooperative_speed)
+        for key in ("sensing_noise", "noncooperative_speed"):
+            if out.get(key) is not None:
+                out[key] = out[key] * factor
+        return out
+
+    @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> Faults:
         """From a YAML ``faults:`` mapping (unknown keys are an error)."""
         names = set(cls.__dataclass_fields__)

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from .errors import ScenarioError
 
-__all__ = ["Nominal", "nominal_from", "KINDS"]
+__all__ = ["Nominal", "nominal_from", "scaled_nominal", "KINDS"]
 
 Array = NDArray[np.float64]
 Nominal = Callable[[float, Array, Array], Array]
@@ -31,6 +31,14 @@ def _positive(where: str, key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < np.inf:
         raise ScenarioError(f"{where}: nominal {key} must be a positive number. Got {key}={value!r}")
     return float(value)
+
+
+def scaled_nominal(spec: Mapping[str, Any] | None, factor: float) -> Mapping[str, Any] | None:
+    """A scenario's ``nominal:`` mapping for lengths × ``factor``: a proportional nominal's speed [length/s] scales
+    (its gain is 1/s); a callable one is the user's and stays as it is."""
+    if spec is None or spec.get("kind") != "proportional" or spec.get("speed") is None:
+        return spec
+    return {**spec, "speed": spec["speed"] * factor}
 
 
 def nominal_from(spec: Mapping[str, Any] | None, where: str = "scenario") -> Nominal | None:

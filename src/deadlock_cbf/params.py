@@ -80,10 +80,9 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
                  'row alone is a nominal command the barrier rows filter — smooth, slower in crowds'),
 }
 
-#: the power of length in the unit of each parameter that has one, (roundabout, paper) — they differ where the
-#: roundabout divides by the radius (V/r_i, q r_i², the risk over (r_i + r_j)²: :data:`PARAM_DOCS`' units
-#: "paper | roundabout");
-#: :func:`scaled_params` multiplies a value by factor**power
+#: the power of length in the unit of each parameter that has one, as (roundabout, paper) — they differ where the
+#: roundabout divides by the radius (V/r_i, q r_i², the risk over (r_i + r_j)²), which :data:`PARAM_DOCS` writes
+#: as units "paper | roundabout"; :func:`scaled_params` multiplies a value by factor**power
 LENGTH_POWER: dict[str, tuple[int, int]] = {
     "sensing_radius": (1, 1), "u_max": (1, 1), "margin": (1, 1), "rotation_center": (1, 1),
     "epsilon": (4, 4), "psi_width": (2, 2), "phi": (2, 2),

@@ -294,26 +294,20 @@ class Scenario:
         """
         if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not (0 < factor < np.inf):
             raise ScenarioError(f"{self.name}: a scale factor must be a finite number > 0. Got {factor!r}")
+        from .faults import Faults  # imported where used, as in validate()
+        from .nominal import scaled_nominal
+
         factor = float(factor)
         tol = None if self.goal_tolerance is None else self.goal_tolerance * factor
         formulation = self.params.get("formulation") or self.preset or DEFAULT_PRESET
-        faults = dict(self.faults)
-        if faults.get("noncooperative"):  # its speed [length/s] scales, the default's too
-            from .faults import Faults
-
-            faults.setdefault("noncooperative_speed", Faults.noncooperative_speed)
-        for key in ("sensing_noise", "noncooperative_speed"):  # [length], [length/s] (deadlock_cbf.faults)
-            if faults.get(key) is not None:
-                faults[key] = faults[key] * factor
-        nominal = self.nominal
-        if nominal is not None and nominal.get("kind") == "proportional" and nominal.get("speed") is not None:
-            nominal = {**nominal, "speed": nominal["speed"] * factor}  # [length/s]; the gain is 1/s
         return dataclasses.replace(
             self, starts=self.starts * factor, goals=self.goals * factor, radii=self.radii * factor,
             obstacles_x=self.obstacles_x * factor, obstacles_r=self.obstacles_r * factor, goal_tolerance=tol,
             projection_distance=self.projection_distance * factor, length_unit=self.length_unit / factor,
             movers=tuple(m.transformed(np.eye(self.dim), factor) for m in self.movers),
-            params=scaled_params(self.params, factor, formulation), faults=faults, nominal=nominal,
+            params=scaled_params(self.params, factor, formulation),
+            faults=Faults.scaled_mapping(self.faults, factor),
+            nominal=scaled_nominal(self.nominal, factor),
         )
 
     def to_mapping(self) -> dict[str, Any]:
