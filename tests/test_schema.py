@@ -71,10 +71,13 @@ def test_sweep_schema_has_the_parsers_keys_and_validates_the_shipped_sweeps():
     assert set(SWEEP_SCHEMA["properties"]) == _TOP | _BLOCK
     assert set(SWEEP_SCHEMA["$defs"]["block"]["properties"]) == _BLOCK
     assert set(SWEEP_SCHEMA["$defs"]["scenario"]["properties"]) == _SCENARIO
+    assert SWEEP_SCHEMA["$defs"]["scenario"]["properties"]["builtin"]["enum"] == sorted(BUILTINS)
     validator = jsonschema.Draft202012Validator(SWEEP_SCHEMA)
     for path in (ROOT / "examples" / "sweep.yaml", ROOT / "benchmarks" / "evidence.yaml",
                  ROOT / "benchmarks" / "unseen.yaml", ROOT / "benchmarks" / "campaign.yaml",
-                 ROOT / "benchmarks" / "screen.yaml", ROOT / "docs" / "results" / "reproduce" / "fig4.sweep.yaml"):
+                 ROOT / "benchmarks" / "screen.yaml", ROOT / "benchmarks" / "holdout.yaml",
+                 ROOT / "benchmarks" / "generalization.yaml", ROOT / "benchmarks" / "layouts.yaml",
+                 ROOT / "docs" / "results" / "reproduce" / "fig4.sweep.yaml"):
         validator.validate(yaml.safe_load(path.read_text()))
 
 

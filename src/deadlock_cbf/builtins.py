@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import classes
+from . import classes, layouts
 from .errors import ScenarioError
 from .scenarios import Scenario
 
@@ -170,6 +170,14 @@ BUILTINS: dict[str, Builtin] = {
     "obstacle-field": Builtin("random starts and goals among posts and short walls", classes.obstacle_field, 20,
                               seeded=True),
     "crowd-3d": Builtin("random 3D crowd at 5 % volume fraction", classes.crowd_3d, 30, seeded=True),
+    # seeded layouts (deadlock_cbf.layouts), written after the parameters were fixed: held out from all tuning
+    "t-junction": Builtin("three arms of a T-junction, each agent bound for another arm", layouts.t_junction, 12,
+                          seeded=True),
+    "two-rooms": Builtin("two rooms swapped through two one-agent doors", layouts.two_rooms, 12, seeded=True),
+    "warehouse": Builtin("random starts and goals among warehouse aisles", layouts.warehouse, 20, seeded=True),
+    "post-swap": Builtin("N agents swap antipodally round a central post", layouts.post_swap, 12, seeded=True),
+    "crowd-3d-obstacles": Builtin("random 3D crowd among spherical obstacles", layouts.crowd_3d_obstacles, 20,
+                                  seeded=True),
 }
 
 
