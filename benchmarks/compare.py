@@ -7,11 +7,14 @@ BEFORE and AFTER are each a sweep folder (its ``results.csv``, from ``deadlock-c
 and method the table gives the runs with every agent home before → after, and over the runs home in both, the
 slowest agent's time after / before per instance: median, geometric mean, quartiles. The instances of a chaotic
 class move by ±30 % between neighbouring parameter values (docs/liveness.md), so a variant is judged on these
-per-instance ratios over many instances, not on one class's median time. ``--flips`` lists every run whose
-outcome changed. ORCA's rows are left out; a formulation or parameter variant other than the default
-``roundabout`` is named beside its method. ``--suffix TEXT`` compares the classes of AFTER whose labels end in
-TEXT with BEFORE's classes of the label without it (e.g. the generalization set's "gap N=2 · unicycles" with the
-hold-out's "gap N=2"), and leaves AFTER's other classes out.
+per-instance ratios over many instances, not on one class's median time. The totals per method test whether the
+variant changed anything beyond that churn: the runs it gained and lost, with the exact two-sided McNemar p-value
+(a sign test on the changed outcomes: with as many gained as lost, p = 1), and the geometric mean of the time
+ratios over every run home in both, with the two-sided Wilcoxon signed-rank p-value of their logarithms (ties at
+ratio 1, unchanged runs, left out). ``--flips`` lists every run whose outcome changed. ORCA's rows are left out;
+a formulation or parameter variant other than the default ``roundabout`` is named beside its method. ``--suffix TEXT``
+compares the classes of AFTER whose labels end in TEXT with BEFORE's classes of the label without it (e.g. the
+generalization set's "gap N=2 · unicycles" with the hold-out's "gap N=2"), and leaves AFTER's other classes out.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 Key = tuple[str, str, int]  # (class label, method, seed)
 
@@ -91,7 +95,33 @@ def flips(before: dict[Key, float | None], after: dict[Key, float | None],
                   if (before[k] is None) != (after[k] is None) and (methods is None or k[1] in methods))
 
 
-def report(rows: list[dict]) -> list[str]:
+def significance(before: dict[Key, float | None], after: dict[Key, float | None],
+                 methods: list[str] | None = None) -> dict[str, dict]:
+    """Per method over the runs in both: ``gained`` and ``lost`` (runs whose every agent got home only after, only
+    before), ``p_outcome`` the exact two-sided McNemar p-value of gained against lost (1 where none changed),
+    ``both`` the runs home in both, ``geomean`` their time ratios' geometric mean and ``p_time`` the two-sided
+    Wilcoxon signed-rank p-value of the log ratios, unchanged runs (ratio 1) left out (1 where every run is
+    unchanged; NaN where none is home in both)."""
+    out: dict[str, dict] = {}
+    for m in sorted({k[1] for k in before.keys() & after.keys() if methods is None or k[1] in methods}):
+        keys = [k for k in before.keys() & after.keys() if k[1] == m]
+        gained = sum(before[k] is None and after[k] is not None for k in keys)
+        lost = sum(before[k] is not None and after[k] is None for k in keys)
+        p_out = stats.binomtest(gained, gained + lost, 0.5).pvalue if gained + lost else 1.0
+        logs = np.array([np.log(after[k] / before[k]) for k in keys  # type: ignore[operator]
+                         if before[k] is not None and after[k] is not None])
+        moved = logs[logs != 0.0]
+        if not logs.size:
+            geo, p_time = np.nan, np.nan
+        else:
+            geo = float(np.exp(logs.mean()))
+            p_time = float(stats.wilcoxon(moved).pvalue) if moved.size else 1.0
+        out[m] = {"gained": gained, "lost": lost, "p_outcome": float(p_out), "both": int(logs.size),
+                  "geomean": geo, "p_time": p_time}
+    return out
+
+
+def report(rows: list[dict], sig: dict[str, dict] | None = None) -> list[str]:
     """The comparison as Markdown lines, with the totals per method."""
     lines = ["| class | method | home before → after | per-instance time ratio: median | geometric mean | q25–q75 |",
              "|---|---|---|---|---|---|"]
@@ -103,7 +133,14 @@ def report(rows: list[dict]) -> list[str]:
         t = totals[r["method"]]
         t[0], t[1], t[2] = t[0] + r["home_before"], t[1] + r["home_after"], t[2] + r["n"]
     lines.append("")
-    lines += [f"{m}: {b} → {a} of {n} runs with every agent home" for m, (b, a, n) in sorted(totals.items())]
+    for m, (b, a, n) in sorted(totals.items()):
+        line = f"{m}: {b} → {a} of {n} runs with every agent home"
+        if sig is not None and m in sig:
+            t = sig[m]
+            line += (f" (gained {t['gained']}, lost {t['lost']}: McNemar p = {t['p_outcome']:.2f}); over the "
+                     f"{t['both']} home in both, time ratio geometric mean {t['geomean']:.3f}, "
+                     f"Wilcoxon p = {t['p_time']:.2g}")
+        lines.append(line)
     return lines
 
 
@@ -127,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = compare(before, after, args.methods)
     if not rows:
         raise SystemExit(f"compare: {args.before!r} and {args.after!r} share no run (class label, method, seed)")
-    lines = report(rows)
+    lines = report(rows, significance(before, after, args.methods))
     if args.flips:
         lines += ["", "Outcome changed (time before → after, – not home):"]
         lines += [f"- {k[0]}, {k[1]}, seed {k[2]}: {_time(b)} → {_time(a)}"

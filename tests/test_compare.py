@@ -107,3 +107,39 @@ def test_bad_paths_and_disjoint_runs_are_one_line_errors(tmp_path):
                            capture_output=True, text=True, timeout=120)
     assert other.returncode != 0 and "other.csv" in other.stderr and "is not a sweep's results.csv" in other.stderr
     assert "Traceback" not in other.stderr
+
+
+def test_the_totals_test_gained_against_lost_and_the_time_ratios(tmp_path):
+    """Per method: the gained and lost runs with the exact McNemar p-value (ten gained, none lost: 2 · 2⁻¹⁰; three
+    each way: 1), and the Wilcoxon signed-rank p-value of the log time ratios over the runs home in both (eight
+    runs all slower: the exact 2 · 2⁻⁸; unchanged runs left out, every run unchanged: 1); the report prints them."""
+    rng = np.random.default_rng(11)
+    t0 = rng.uniform(10.0, 40.0, 8)
+    slower = rng.uniform(1.05, 1.5, 8)
+    before = [("dense N=20", "adaptive", "roundabout", s, None) for s in range(10)]
+    after = [("dense N=20", "adaptive", "roundabout", s, float(t)) for s, t in zip(range(10), rng.uniform(9, 30, 10))]
+    before += [("dense N=20", "adaptive", "roundabout", 20 + s, float(t)) for s, t in enumerate(t0)]
+    after += [("dense N=20", "adaptive", "roundabout", 20 + s, float(t * f))
+              for s, (t, f) in enumerate(zip(t0, slower))]
+    before += [("gap N=2", "adaptive", "roundabout", 40, 12.0)]  # unchanged: left out of the signed ranks
+    after += [("gap N=2", "adaptive", "roundabout", 40, 12.0)]
+    for s in range(6):  # three gained, three lost
+        t = float(rng.uniform(10, 20))
+        before.append(("gap N=6", "deadlock-resolution", "roundabout", s, t if s < 3 else None))
+        after.append(("gap N=6", "deadlock-resolution", "roundabout", s, None if s < 3 else t))
+    before.append(("gap N=6", "deadlock-resolution", "roundabout", 9, 14.5))
+    after.append(("gap N=6", "deadlock-resolution", "roundabout", 9, 14.5))
+    a = compare.load_runs(_sweep(tmp_path / "a", before))
+    b = compare.load_runs(_sweep(tmp_path / "b", after))
+    sig = compare.significance(a, b)
+    ad, dr = sig["adaptive"], sig["deadlock-resolution"]
+    assert (ad["gained"], ad["lost"], ad["both"]) == (10, 0, 9)
+    assert ad["p_outcome"] == pytest.approx(2 * 0.5 ** 10)
+    assert ad["p_time"] == pytest.approx(2 * 0.5 ** 8)
+    assert ad["geomean"] == pytest.approx(np.exp(np.mean(np.log(np.r_[slower, 1.0]))))
+    assert (dr["gained"], dr["lost"], dr["p_outcome"], dr["both"], dr["p_time"]) == (3, 3, 1.0, 1, 1.0)
+    done = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "a"), str(tmp_path / "b")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "adaptive: 9 → 19 of 19 runs with every agent home (gained 10, lost 0: McNemar p = 0.00)" in done.stdout
+    assert "Wilcoxon p = 0.0078" in done.stdout
