@@ -5,18 +5,23 @@ pre-check found D ≈ 0 on a present auxiliary row, the agent applies the fallba
 axis in 2D, about z in 3D; ω = 0 for ``clf-cbf``, which has no rotation) and reports δ = NaN.  A scalar rotation
 rate about a per-agent axis (the roundabout formulation in 3D) becomes the vector rate · axis.
 
-A formulation may ask for the *least-violation* fallback instead (the roundabout does): an infeasible QP is
+A formulation may ask for the *least-violation* fallback instead (the roundabout does). First, an infeasible QP is
+solved once more with every CBF row's bound raised by :data:`ROUNDOFF` · ‖a_j‖² (for a pair at contact ‖a_j‖ = 2(r_i
++ r_j): as if h_ij were larger by 4 · ROUNDOFF · (r_i + r_j)² at a rate of 1 s⁻¹): an agent wedged in contact with
+three neighbours and a wall at gaps of ±10⁻¹² radii has a QP infeasible by ≈ 10⁻¹² (its barrier normals span the
+plane and two of its h are −10⁻¹²), which is contact up to rounding, not a conflict — it keeps its own QP's command
+(status OPTIMAL, no fallback), and the overlap this admits settles where W α h_ij = −ROUNDOFF ‖a_j‖², a relative
+overlap of ≈ 2 · ROUNDOFF/(W α), far below the collision tolerance. Only a QP still infeasible after that is
 re-solved with every CBF row relaxed by one shared slack σ ≥ 0 in its own units (−n̂_jᵀu ≤ b_j/‖a_j‖ + σ, n̂_j the
-unit row), the input bounds kept hard, at the cost ‖u‖² + q‖ω‖² + M σ² (M = :data:`RELAX_WEIGHT`): the command
-that violates the worst CBF row least.  Stopping (u = 0) is no escape from a moving obstacle; this moves away
-from it as far as the others allow.  Rows against what never gives way — obstacles and agents that do not
-cooperate (``firm`` slots, W = 1) — are relaxed by σ/:data:`FIRM_RATIO` only: a cooperative neighbour can make
-room, an obstacle or an intruder does not, so the violation goes where it can be absorbed.  Such agents report
-``fallback`` (status RELAXED), ω = 0 and δ = NaN, and broadcast it ("pressed"): at the next step their
-neighbours take the whole pair's barrier with the velocity the pressed agent applied
-(:func:`~deadlock_cbf.sensing.pressed_neighbours`) and make room.  Together these took the fault campaign's
-squeeze of an agent between a non-cooperative robot and its neighbours under sensing noise from an overlap of
-4 % of the radius to none (benchmarks/faults.py).
+unit row), the input bounds kept hard, at the cost ‖u‖² + q‖ω‖² + M σ² (M = :data:`RELAX_WEIGHT`): the command that
+violates the worst CBF row least. Stopping (u = 0) is no escape from a moving obstacle; this moves away from it as
+far as the others allow. Rows against what never gives way — obstacles and agents that do not cooperate (``firm``
+slots, W = 1) — are relaxed by σ/:data:`FIRM_RATIO` only: a cooperative neighbour can make room, an obstacle or an
+intruder does not, so the violation goes where it can be absorbed. Such agents report ``fallback`` (status RELAXED),
+ω = 0 and δ = NaN, and broadcast it ("pressed"): at the next step their neighbours take the whole pair's barrier
+with the velocity the pressed agent applied (:func:`~deadlock_cbf.sensing.pressed_neighbours`) and make room.
+Together these took the fault campaign's squeeze of an agent between a non-cooperative robot and its neighbours
+under sensing noise from an overlap of 4 % of the radius to none (benchmarks/faults.py).
 
 A robot profile's limit rows (:mod:`deadlock_cbf.limits`) stay hard in both: the least-violation QP keeps them,
 and a stop the limits do not allow (an acceleration bound) becomes the command closest to u = 0 within them —
@@ -36,8 +41,8 @@ from .qp import QPBatch
 if TYPE_CHECKING:
     from .solvers import QPSolution
 
-__all__ = ["commands_from", "least_violation", "relax_infeasible", "within_limits", "RELAXED", "RELAX_WEIGHT",
-           "FIRM_RATIO"]
+__all__ = ["commands_from", "least_violation", "loosened", "relax_infeasible", "within_limits", "RELAXED",
+           "RELAX_WEIGHT", "FIRM_RATIO", "ROUNDOFF"]
 
 _OPT = 0
 #: status of a command from the least-violation fallback (after OPTIMAL 0, INFEASIBLE 1, FAILED 2)
@@ -46,6 +51,9 @@ RELAXED = 3
 RELAX_WEIGHT = 1e4
 #: how many times less a firm row (an obstacle's, a non-cooperative agent's) is relaxed than a neighbour's
 FIRM_RATIO = 10.0
+#: an infeasible QP's CBF rows loosened by this · ‖a_j‖² first (module docstring): round-off, not a conflict, if
+#: that solves it
+ROUNDOFF = 1e-10
 
 
 def least_violation(qp: QPBatch, idx: np.ndarray, firm: np.ndarray | None = None) -> QPBatch:
@@ -72,12 +80,29 @@ def least_violation(qp: QPBatch, idx: np.ndarray, firm: np.ndarray | None = None
     return QPBatch(H_diag=H, f=np.zeros_like(H), A=A, b=b, present=present, layout=lay)
 
 
+def loosened(qp: QPBatch, idx: np.ndarray) -> QPBatch:
+    """The QPs of agents ``idx`` of ``qp`` with every CBF row's bound b_j raised by ROUNDOFF · ‖a_j‖² (module
+    docstring); all else as it is."""
+    lay = qp.layout
+    A, b = qp.A[idx], qp.b[idx].copy()
+    b[:, lay.cbf] += ROUNDOFF * np.einsum("nkv,nkv->nk", A[:, lay.cbf], A[:, lay.cbf])
+    return QPBatch(H_diag=qp.H_diag[idx], f=qp.f[idx], A=A, b=b, present=qp.present[idx], layout=lay)
+
+
 def relax_infeasible(qp: QPBatch, sol: QPSolution, solver: str, firm: np.ndarray | None = None) -> QPSolution:
-    """``sol`` with every infeasible agent's solution replaced by its least-violation command (status RELAXED,
+    """``sol`` with every infeasible agent's solution replaced by that of its QP loosened by round-off
+    (:func:`loosened`; status OPTIMAL) where that solves it, else by its least-violation command (status RELAXED,
     no active rows), solved by ``solver``; ``firm`` (N, K): the slots of obstacles and non-cooperative agents."""
     from .solvers import INFEASIBLE, OPTIMAL, solve_batch
 
     bad = np.flatnonzero(sol.status == INFEASIBLE)
+    if bad.size:
+        near = solve_batch(loosened(qp, bad), solver)
+        ok = near.status == OPTIMAL
+        good = bad[ok]
+        sol.z[good], sol.lam[good], sol.status[good], sol.active[good] = near.z[ok], near.lam[ok], OPTIMAL, \
+            near.active[ok]
+        bad = bad[~ok]
     if bad.size:
         again = solve_batch(least_violation(qp, bad, firm), solver)
         ok = again.status == OPTIMAL
