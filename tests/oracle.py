@@ -9,6 +9,7 @@ Shapes: N agents, K sensed others (padded), d ∈ {2, 3}, k = d(d−1)/2.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import numpy as np
@@ -385,6 +386,13 @@ def commands(p: Params, method: str, obs):
 
     qp = build(p, method, obs)
     sol = solve_batch(qp, "daqp")
+    if p.formulation == "roundabout" and (sol.status == 1).any():  # infeasible by round-off only: CBF bounds
+        lay = qp.layout                                            # b_j + 1e-10 ‖a_j‖² solve it, no fallback
+        loose = dataclasses.replace(qp, b=qp.b.copy())
+        loose.b[:, lay.cbf] += 1e-10 * (qp.A[:, lay.cbf] ** 2).sum(axis=-1)
+        again = solve_batch(loose, "daqp")
+        fixed = (sol.status == 1) & (again.status == 0)
+        sol.z[fixed], sol.status[fixed] = again.z[fixed], 0
     n, d = obs.x.shape
     k = qp.layout.n_rot
     fb = (sol.status != 0) | qp.degenerate

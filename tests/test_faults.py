@@ -250,3 +250,42 @@ def test_noise_and_intruder_squeeze_stays_safe():
         m = compute_metrics(traj)
         assert (m["fallbacks"] > 0) == squeezed and m["collisions"] == 0, (alpha, m["min_separation"])
         assert m["all_reached"]
+
+
+@pytest.mark.parametrize("scale", [0.05, 1.0, 20.0])
+@pytest.mark.parametrize("seed", [3, 4])
+def test_a_wedge_infeasible_by_round_off_keeps_its_own_command(scale, seed):
+    """An agent in contact with three neighbours whose barrier normals span the plane, each overlapping by a relative
+    5e-11 (a QP infeasible by round-off, as agents wedged at gaps of ±1e-12 are): the command is its own QP's — no
+    fallback, the wedge held (u ≈ 0), the rotation rows intact — on the batch and one-robot paths, at any scale;
+    the same wedge overlapping by a relative 1e-3 is a real conflict and still gets the least-violation fallback.
+    The QP itself is infeasible to the solver before the loosening (so the test can fail)."""
+    import oracle
+    from conftest import random_params
+    from deadlock_cbf import Observation, ObservationBatch
+    from deadlock_cbf.solvers import INFEASIBLE, solve_batch
+
+    rng = np.random.default_rng(seed)
+    p = random_params(rng, "roundabout")
+    r = scale * rng.uniform(0.6, 1.4)
+    rj = scale * rng.uniform(0.6, 1.4, 3)
+    turn = rng.uniform(0, 2 * np.pi)
+    ang = turn + np.array([0.0, 2.1, 4.2]) + rng.uniform(-0.1, 0.1, 3)  # positively spanning
+    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    goal = 30.0 * scale * np.array([np.cos(turn + 1.0), np.sin(turn + 1.0)])
+    for overlap, wedged in ((5e-11, True), (1e-3, False)):
+        rsum = r + rj + p.margin * scale
+        o = Observation(x=[0.0, 0.0], goal=goal, radius=r, Q=0.0, neighbor_x=dirs * (rsum * (1.0 - overlap))[:, None],
+                        neighbor_radius=rj)
+        for method in ("adaptive", "deadlock-resolution", "clf-cbf"):
+            ctl = Controller(method, p.replace(margin=p.margin * scale))
+            qp = ctl.build(ObservationBatch.single(o))
+            assert solve_batch(qp).status[0] == INFEASIBLE, (overlap, method)
+            for cmd in (ctl.command(o), ctl.command_batch(ObservationBatch.single(o))[0]):
+                assert cmd.fallback != wedged, (overlap, method)
+                if wedged:
+                    assert np.isfinite(cmd.delta)
+                    assert np.linalg.norm(cmd.u) <= 1e-6 * scale * p.gamma
+            u, _, _, _, fb = oracle.commands(ctl.params, method, ObservationBatch.single(o))
+            assert fb[0] != wedged
+            np.testing.assert_allclose(u[0], cmd.u, atol=1e-6 * scale)
