@@ -105,8 +105,9 @@ def significance(before: dict[Key, float | None], after: dict[Key, float | None]
     out: dict[str, dict] = {}
     for m in sorted({k[1] for k in before.keys() & after.keys() if methods is None or k[1] in methods}):
         keys = [k for k in before.keys() & after.keys() if k[1] == m]
-        gained = sum(before[k] is None and after[k] is not None for k in keys)
-        lost = sum(before[k] is not None and after[k] is None for k in keys)
+        changed = flips(before, after, [m])
+        gained = sum(b is None for _, b, _ in changed)
+        lost = len(changed) - gained
         p_out = stats.binomtest(gained, gained + lost, 0.5).pvalue if gained + lost else 1.0
         logs = np.array([np.log(after[k] / before[k]) for k in keys  # type: ignore[operator]
                          if before[k] is not None and after[k] is not None])
