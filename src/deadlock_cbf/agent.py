@@ -24,8 +24,10 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import detour
 from .commands import Command
 from .controller import Controller
+from .detour import detoured
 from .errors import InvalidInputError, ScenarioError
 from .limits import Limits, limit_rows
 from .observation import Observation, ObservationBatch, as_array
@@ -108,12 +110,17 @@ class Agent:
         self._map = None if static_map is None or controller.params.route == "none" else _static_map(static_map, d)
         self._workspace = np.zeros((0, d)) if workspace is None else as_array("workspace", workspace, (None, d))
         self._router: Router | None = None
+        self._clock = np.zeros(1)  #: its net time waiting [s] (:mod:`deadlock_cbf.detour`)
+        self._detours: tuple[Router | None, ...] = ()  #: its detour's route, or none
         #: the obstacles (centres, radii, velocities) sensed at the last cycle, read by :meth:`broadcast`
         self._sensed: tuple[ArrayLike | None, ArrayLike | None, ArrayLike | None] = (None, None, None)
 
     def routed_goal(self, x: Array) -> Array:
         """The goal (d,) the controller steers to from ``x`` (d,): the goal, or with a static map and ``route:
-        geodesic`` the routed goal (:mod:`deadlock_cbf.routing`)."""
+        geodesic`` the routed goal (:mod:`deadlock_cbf.routing`); on a detour, its detour's
+        (:mod:`deadlock_cbf.detour`)."""
+        if self._detours:
+            return detoured(self.goal[None], x[None], self._detours)[0]
         if self._map is None:
             return self.goal
         if self._router is None:
@@ -177,6 +184,13 @@ class Agent:
                                                np.zeros((1, 3)) if cmd.axis is None else cmd.axis[None],
                                                float(dt))[0]
         self.u_broadcast = self.controller.broadcast_velocity(self.u_broadcast[None], cmd.u[None], float(dt))[0]
+        after = ctl.detour_after
+        if after > 0.0:  # its own waiting runs its detour clock (as the simulator's)
+            own = ObservationBatch.single(obs)
+            empty = (np.zeros((0, self.goal.shape[0])), np.zeros(0))
+            self._clock, self._detours = detour.step(
+                self._clock, self._detours, own, ctl.waiting(own, validate=False), self.goal[None],
+                lambda i: self._map or empty, float(dt), after, ctl.params.gamma, ctl.params.stall_speed)
         self.last = cmd
         self.u_applied = cmd.u.copy()
         pose = self._pose(heading)

@@ -187,6 +187,17 @@ class Controller:
         """The velocity each agent broadcasts after applying ``u`` (the paper: ``u`` itself)."""
         return self.formulation.broadcast_velocity(self._params, previous, u, dt)
 
+    @property
+    def detour_after(self) -> float:
+        """How long [s] an agent waits before it plans a detour (:mod:`deadlock_cbf.detour`): τ_d/γ; 0 where it
+        never does — ``detour_after`` 0, ``route`` "none", plain clf-cbf, or a formulation without the waiting
+        signal."""
+        p = self._params
+        if (self.formulation.waiting is None or "detour_after" not in self.formulation.parameters
+                or self._method == "clf-cbf" or p.route != "geodesic"):
+            return 0.0
+        return p.detour_after / p.gamma
+
     def waiting(self, obs: ObservationBatch, validate: bool = True) -> Array | None:
         """What each agent broadcasts as ``waiting`` (N,) ∈ [0, 1], from its own row of ``obs`` (its position,
         routed goal, broadcast velocity ``u_last`` and the obstacles it senses; its neighbours' broadcasts are not

@@ -74,6 +74,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "stall_speed": ("ν", "-", "stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
     "alpha_robot": ("α_r", "1/s", "cap on the CBF rate α (Eq. 17, 20b) of an agent with a robot profile (limit rows: "
                     "it must brake within them) and of every row against a moving obstacle (it makes no room)"),
+    "detour_after": ("τ_d", "-", "an agent waiting (waiting > ½) for a net τ_d/γ seconds plans its route anew round "
+                     "the agents at rest beside it (deadlock_cbf.detour; with route: geodesic, not clf-cbf); 0: never"),
     "route": ("-", "-", '"geodesic": where a static obstacle hides the goal, steer along the shortest path round the '
               'obstacles (deadlock_cbf.routing); "none": straight at the goal (Eq. 7)'),
     "clf_mode": ("-", "-", '"slack": the CLF row with slack δ in the QP (Eq. 20a); "track": the optimum of the CLF '
@@ -111,7 +113,7 @@ def scaled_params(params: Mapping[str, Any], factor: float, formulation: str) ->
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "omega_max", "k_theta",
              "kappa_theta", "risk_tau", "goal_gate", "wait_gate", "escape_angle", "stall_speed", "activation_range",
              "speed_factor", "alpha_robot")
-_NONNEGATIVE = ("epsilon", "phi", "margin", "wait_pace")
+_NONNEGATIVE = ("epsilon", "phi", "margin", "wait_pace", "detour_after")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
 _RESPONSIBILITIES = ("equal", "risk")
 _CLF_MODES = ("slack", "track")
@@ -162,6 +164,7 @@ class Params:
     alpha_robot: float = 1.0
     clf_mode: str = "slack"
     route: str = "geodesic"
+    detour_after: float = 10.0  # new in this version: docs/liveness.md, "Detours"
 
     def __post_init__(self) -> None:
         for f in fields(self):

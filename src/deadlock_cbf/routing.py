@@ -296,9 +296,10 @@ def closed_map(ox: Array, orad: Array, radius: float) -> tuple[Array, Array]:
     return np.concatenate([wx, fx]), np.concatenate([wr, fr])
 
 
-def _map_parts(ox: Array, orad: Array, radius: float) -> tuple[Array, Array, Array, Array]:
-    """The walls (centres, radii) and the fillers (centres, radii) of :func:`closed_map`."""
-    on_map = walls(ox, orad, radius)
+def _map_parts(ox: Array, orad: Array, radius: float, posts: bool = False) -> tuple[Array, Array, Array, Array]:
+    """The walls (centres, radii) and the fillers (centres, radii) of :func:`closed_map` (``posts``: every
+    obstacle counts as a wall)."""
+    on_map = np.ones(len(orad), dtype=bool) if posts else walls(ox, orad, radius)
     wx, wr = ox[on_map], orad[on_map]
     pairs, gap = _closed_gaps(wx, wr, radius)
     a, b = wx[pairs[:, 0]], wx[pairs[:, 1]]
@@ -340,11 +341,13 @@ class Router:
             padded by 4 radii (outside it an agent steers by the nearest cell).
         groups: (N,) the map group of each agent, obstacle_groups (M,) of each obstacle and point_groups (P,) of
             each point (several scenarios batched: an agent routes on its own scenario's map); None: one map.
+        posts: put every obstacle on the map, posts too (:func:`walls` keeps only the clusters larger than WALL
+            radii); a detour's map (:mod:`deadlock_cbf.detour`).
     """
 
     def __init__(self, goals: Array, radii: Array, obstacles_x: Array, obstacles_r: Array, points: Array | None = None,
                  groups: NDArray[np.int_] | None = None, obstacle_groups: NDArray[np.int_] | None = None,
-                 point_groups: NDArray[np.int_] | None = None) -> None:
+                 point_groups: NDArray[np.int_] | None = None, *, posts: bool = False) -> None:
         self.goals_ = np.asarray(goals, dtype=float)
         self.radii = np.asarray(radii, dtype=float)
         d = self.goals_.shape[1]
@@ -360,7 +363,7 @@ class Router:
             cover = np.concatenate([self.goals_[self.groups == g], pts[pgroups == g]])
             for radius in np.unique(self.radii[self.groups == g]):
                 agents = np.flatnonzero((self.groups == g) & (self.radii == radius))
-                wx, wr, fx, fr = _map_parts(ox, orad, float(radius))
+                wx, wr, fx, fr = _map_parts(ox, orad, float(radius), posts)
                 wx, wr = np.concatenate([wx, fx]), np.concatenate([wr, fr])  # closed_map
                 if len(wr):
                     field = _Field(wx, wr, float(radius), self.goals_[agents], cover)
@@ -371,6 +374,23 @@ class Router:
     def active(self) -> bool:
         """Whether any agent has obstacles on its map (otherwise g̃ = g always)."""
         return bool(self._plans)
+
+    def reaches(self, x: Array, within: float = 0.0) -> bool:
+        """Whether the route of the first agent reaches its position ``x`` (d,): a cell reached from its goal lies
+        within ``within`` [length] of x's cell (an agent in the mouth of a closed gap stands in a filler's
+        clearance, where no cell is reached, and steers out by the nearest reached one); True without a map."""
+        for plan in self._plans:
+            if plan.agents[0] == 0:
+                f = plan.field
+                free = f.free[0].reshape(f.shape)
+                at = np.round((np.asarray(x, dtype=float) - f.lo) / f.cell).astype(int)
+                k = int(np.ceil(within / f.cell))
+                lo, hi = np.clip(at - k, 0, f.cells), np.clip(at + k + 1, 0, f.cells)
+                box = tuple(slice(a, b) for a, b in zip(lo, hi))
+                near = np.meshgrid(*(np.arange(a, b) for a, b in zip(lo, hi)), indexing="ij")
+                dist2 = sum((n - c) ** 2 for n, c in zip(near, at)) * f.cell ** 2
+                return bool(np.any(free[box] & (dist2 <= within ** 2 + 1e-12)))
+        return True
 
     def goals(self, x: Array) -> Array:
         """The routed goals g̃ (N, d) at the agents' positions ``x`` (N, d)."""

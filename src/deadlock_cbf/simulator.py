@@ -22,8 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from . import detour
 from .checks import check_run_size, check_step_safety
 from .controller import CommandBatch, Controller
+from .detour import detoured
 from .errors import ScenarioError
 from .faults import Channel, Faults
 from .limits import Limits, limit_rows
@@ -55,7 +57,8 @@ class SimState:
         their low-pass in the roundabout.  pose: unicycle poses (N, 3) = (p_x, p_y, φ) or None.
         u_applied: the last applied commands (N, d) (zero at t = 0).  vw: unicycles' last (v, ω) (N, 2) or None.
         pressed: agents whose last command was a fallback (N,) bool or None — they broadcast it (see
-        :func:`~deadlock_cbf.sensing.pressed_neighbours`).
+        :func:`~deadlock_cbf.sensing.pressed_neighbours`).  detour_clock: each agent's net time waiting (N,) [s]
+        and detours its detour's route (N entries, or none at all): :mod:`deadlock_cbf.detour`.
     """
 
     t: float
@@ -67,6 +70,8 @@ class SimState:
     u_applied: Array | None = None
     vw: Array | None = None
     pressed: NDArray[np.bool_] | None = None
+    detour_clock: Array | None = None
+    detours: tuple[Router | None, ...] = ()
 
 
 def initial_state(scenario: Scenario, controller: Controller) -> SimState:
@@ -78,7 +83,7 @@ def initial_state(scenario: Scenario, controller: Controller) -> SimState:
     return SimState(
         t=0.0, x=x, Q=initial_rotation(theta0, d, n), theta=np.full(n, theta0) if d == 2 else None,
         u_last=np.zeros((n, d)), pose=pose, u_applied=np.zeros((n, d)),
-        vw=None if pose is None else np.zeros((n, 2)),
+        vw=None if pose is None else np.zeros((n, 2)), detour_clock=np.zeros(n),
     )
 
 
@@ -119,9 +124,17 @@ class World:
     nominal: Nominal | None = None  #: a nominal controller: commands come from the safety filter
     router: Router | None = None  #: the agents' routes round the static obstacles (``route: geodesic``), or None
 
-    def routed_goals(self, x: Array) -> Array:
-        """The goals (N, d) the controllers steer to at positions x (N, d): :mod:`deadlock_cbf.routing`."""
-        return self.goals if self.router is None else self.router.goals(x)
+    def routed_goals(self, x: Array, detours: tuple[Router | None, ...] = ()) -> Array:
+        """The goals (N, d) the controllers steer to at positions x (N, d): :mod:`deadlock_cbf.routing`, and for
+        the agents with a detour (``detours``) :mod:`deadlock_cbf.detour`."""
+        return detoured(self.goals if self.router is None else self.router.goals(x), x, detours)
+
+    def static_map(self, i: int) -> tuple[Array, Array]:
+        """Agent i's static map: the obstacles (centres (M, d), radii (M,)) of its scenario."""
+        if self.groups is None or self.obstacle_groups is None:
+            return self.obstacles_x, self.obstacles_r
+        own = self.obstacle_groups == self.groups[i]
+        return self.obstacles_x[own], self.obstacles_r[own]
 
     def obstacles_at(self, t: float) -> tuple[Array, Array, Array, NDArray[np.int_] | None]:
         """Static obstacles and movers at time ``t``: centres (M + P, d), radii, velocities, groups."""
@@ -193,7 +206,7 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     if ahead is not None and ahead[0] is state.x:  # sensed at the end of the step that made this state
         obs, nb, regather = ahead[1]
     else:
-        obs, nb, regather = _sense(world, p.sensing_radius, state.t, state.x, state.Q, state.u_last)
+        obs, nb, regather = _sense(world, p.sensing_radius, state.t, state.x, state.Q, state.u_last, state.detours)
     waiting = controller.waiting(obs, validate=False) if channel is None else None  # what each broadcasts
     if waiting is not None:
         received_waiting(obs, nb, waiting)
@@ -207,6 +220,14 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     elif state.pressed is not None and state.u_applied is not None:
         obs = pressed_neighbours(obs, nb, state.pressed, state.u_applied)
     dt = world.dt
+    clock, detours = state.detour_clock, state.detours
+    after = controller.detour_after if world.nominal is None else 0.0
+    if after > 0.0:  # each agent's own waiting (what it broadcasts, without a fault channel) runs its clock
+        own = waiting if waiting is not None else controller.waiting(obs, validate=False)
+        if clock is None:
+            clock = np.zeros(len(world.radii))
+        clock, detours = detour.step(clock, detours, obs, own, world.goals, world.static_map, dt, after, p.gamma,
+                                     p.stall_speed)
     if world.limits is not None:
         obs.limit_A, obs.limit_b = limit_rows(world.limits, world.dynamics, dt, u_prev=state.u_applied,
                                               pose=state.pose, vw_prev=state.vw,
@@ -237,21 +258,23 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
     u_broadcast = controller.broadcast_velocity(state.u_last, cmd.u, dt)
     if channel is not None:
         soft = controller.formulation.soft_fallback
-        sensed = _sense(world, p.sensing_radius, state.t + dt, x, Q, u_broadcast)  # what each senses at t + dt
+        sensed = _sense(world, p.sensing_radius, state.t + dt, x, Q, u_broadcast, detours)  # what each senses at t + dt
         channel.send(u_broadcast, cmd.risk, cmd.fallback if soft else None, cmd.u,  # waiting: silent senders confine
                      controller.waiting(channel.senders(sensed[0], sensed[1], cmd.u), validate=False))
         channel.sensed = (x, sensed)  # the next step's observation: sensed once
     return SimState(t=state.t + dt, x=x, Q=Q, theta=theta, u_last=u_broadcast, pose=pose, u_applied=cmd.u,
-                    vw=vw, pressed=cmd.fallback.copy() if controller.formulation.soft_fallback else None), cmd
+                    vw=vw, pressed=cmd.fallback.copy() if controller.formulation.soft_fallback else None,
+                    detour_clock=clock, detours=detours), cmd
 
 
-def _sense(world: World, sensing_radius: float | None, t: float, x: Array, Q: Array, u_last: Array
+def _sense(world: World, sensing_radius: float | None, t: float, x: Array, Q: Array, u_last: Array,
+           detours: tuple[Router | None, ...] = ()
            ) -> tuple[ObservationBatch, IntArray, Callable[..., ObservationBatch]]:
     """Every agent's observation at time ``t`` [s] (no broadcast risk or waiting yet), the sensed neighbours'
     indices (N, K), and a function that gathers it anew with the broadcasts (``risk``, ``waiting``) it is given."""
     ox, orad, ou, ogroups = world.obstacles_at(t)
     nb, ob = sensed(x, world.radii, sensing_radius, ox, orad, world.groups, ogroups)
-    args = (x, world.routed_goals(x), world.radii, Q, u_last, nb, ob, ox, orad)
+    args = (x, world.routed_goals(x, detours), world.radii, Q, u_last, nb, ob, ox, orad)
 
     def again(risk: Array | None = None, waiting: Array | None = None) -> ObservationBatch:
         return gather(*args, obstacle_u=ou, risk=risk, waiting=waiting)
@@ -335,7 +358,8 @@ def _record(scenarios: list[Scenario], controller: Controller, k: int, progress:
         u_last=np.concatenate([s.u_last for s in states]),
         pose=None if states[0].pose is None else np.concatenate([s.pose for s in states]),
         u_applied=np.concatenate([s.u_applied for s in states]),
-        vw=None if states[0].vw is None else np.concatenate([s.vw for s in states]))
+        vw=None if states[0].vw is None else np.concatenate([s.vw for s in states]),
+        detour_clock=np.zeros(sum(sc.n_agents for sc in scenarios)))
     n, d = state.x.shape
     kr = d * (d - 1) // 2
     xs, Qs = np.empty((k + 1, n, d)), np.empty((k + 1, n, d, d))

@@ -376,7 +376,7 @@ FORMULATION = Formulation(
     name="roundabout",
     parameters=("theta_max", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "wait_gate",
                 "wait_pace", "activation_range", "speed_factor", "escape_angle", "stall_speed", "clf_mode",
-                "alpha_robot"),
+                "alpha_robot", "detour_after"),
     gains=_gains, n_extra=N_EXTRA, next_rotation=_next_rotation, broadcast_velocity=_broadcast,
     initial_angle=lambda p: 0.0, scalar_rate=True, soft_fallback=True, waiting=waiting,
 )
