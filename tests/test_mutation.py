@@ -19,7 +19,8 @@ from deadlock_cbf.sensing import observe
 from deadlock_cbf.simulator import initial_state
 
 #: parameters whose effect is not on one step's commands, each with its own probe below
-_STATE = {"theta0", "risk_tau", "sensing_radius", "route"}  # route: the simulator's (tests/test_routing.py)
+_STATE = {"theta0", "risk_tau", "sensing_radius", "route", "detour_after"}  # route, detour_after: the simulator's
+#: (tests/test_routing.py, tests/test_detour.py)
 _DISCRETE = {"formulation", "responsibility", "clf_mode"}
 #: the other value of each discrete parameter (from the default)
 _SWITCHED = {"responsibility": "risk", "clf_mode": "track"}
