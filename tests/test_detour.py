@@ -150,3 +150,21 @@ def test_detours_only_where_they_belong_and_bad_values():
         p.replace(detour_after=-1.0)
     with pytest.raises(InvalidParameterError, match="detour_after"):
         preset("paper").replace(detour_after=5.0)
+
+
+@pytest.mark.parametrize("scale", [0.5, 1.0, 3.0])
+def test_a_plan_reaches_an_agent_in_the_mouth_of_the_gap_it_closes(scale):
+    """The traveller pressed on the parked agent stands within the clearance of the fillers that close the lane on
+    its plan's map, where no cell is reached; the plan reaches it within REACH radii (routing's way out) and leads
+    it back out of the lane."""
+    from deadlock_cbf.detour import REACH
+    from deadlock_cbf.routing import Router
+
+    sc = corridor_hold(scale)
+    x, parked = np.array([-1.205, 0.025]) * scale, np.array([0.825, -0.079]) * scale
+    router = Router(sc.goals[:1], sc.radii[:1], np.concatenate([sc.obstacles_x, parked[None]]),
+                    np.concatenate([sc.obstacles_r, [scale]]), x[None], posts=True)
+    assert not router.reaches(x)
+    assert router.reaches(x, REACH * scale)
+    goals = router.goals(x[None])[0]
+    assert goals[0] < x[0], "the plan leads back out of the lane, not on through the parked agent"
