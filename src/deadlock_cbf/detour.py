@@ -107,10 +107,12 @@ def step(clock: Array, detours: tuple[Router | None, ...], obs: ObservationBatch
     if waiting is None:
         return clock, detours
     clock, due = tick(clock, waiting, dt, after)
+    if not detours and not due.any():  # the common step: nothing to plan, no detour to end (O(N) array work only)
+        return clock, ()
     out: list[Router | None] = list(detours) if detours else [None] * len(clock)
     for k in np.flatnonzero(due):
         out[k] = plan(obs, int(k), goals[k], *map_of(int(k)), gamma, stall_speed)
-    for i, router in enumerate(out):
-        if router is not None and np.linalg.norm(obs.x[i] - goals[i]) < obs.radius[i]:
+    for i in [i for i, router in enumerate(out) if router is not None]:
+        if np.linalg.norm(obs.x[i] - goals[i]) < obs.radius[i]:
             out[i] = None
     return clock, tuple(out) if any(r is not None for r in out) else ()
