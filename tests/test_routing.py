@@ -283,3 +283,25 @@ def test_an_agent_just_short_of_a_goal_beside_a_closed_gap_is_routed_to_it(scale
     sc = Scenario(name="short-of-the-goal", starts=x[None], goals=goal[None], radii=np.array([r]), obstacles_x=allx,
                   obstacles_r=allr, steps=1200)
     assert compute_metrics(simulate(sc, Controller("clf-cbf"), stop_when_settled=True))["all_reached"]
+
+
+@pytest.mark.parametrize("scale", [0.5, 1.0, 3.0])
+def test_a_goal_the_map_closes_round_is_still_routed_to(scale):
+    """A goal in front of a corner whose mouth (1.92 radii between a disc of each wall) the map closes: the disc fits
+    there (clear of every wall disc by 1.10 radii), but the filler covers it and no free cell of the grid borders
+    the goal's sphere.  The fast marching had no zero level set and the Router raised skfmm's ValueError (measured:
+    the two-rooms layout N = 24, instance 110, crashed at its start); the goal's own neighbourhood is freed, and the
+    agent is routed home."""
+    r = scale
+    ox = np.concatenate([wall([0.0, 9.0], [15.0, 9.0]), wall([14.9, 9.0], [14.9, 0.0])]) * r
+    orad = np.full(len(ox), 0.5 * r)
+    goal, start = np.array([13.3, 7.3]) * r, np.array([5.0, 3.0]) * r
+    assert np.min(np.linalg.norm(ox - goal, axis=1) - orad) > 1.1 * r
+    fx, fr = closed_map(ox, orad, r)[0][len(ox):], closed_map(ox, orad, r)[1][len(ox):]
+    assert np.any(np.linalg.norm(fx - goal, axis=1) < fr)  # the goal lies inside the corner's filler
+    router = Router(goal[None], np.array([r]), ox, orad, points=start[None])
+    assert router.reaches(start)
+    sc = Scenario(name="goal-by-a-closed-corner", starts=start[None], goals=goal[None], radii=np.array([r]),
+                  obstacles_x=ox, obstacles_r=orad, steps=1200)
+    for method in ("clf-cbf", "adaptive"):
+        assert compute_metrics(simulate(sc, Controller(method), stop_when_settled=True))["all_reached"], method

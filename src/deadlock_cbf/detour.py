@@ -78,7 +78,7 @@ def plan(obs: ObservationBatch, i: int, goal: Array, map_x: Array, map_r: Array,
     orad = np.concatenate([np.asarray(map_r, dtype=float).reshape(-1), obs.other_radius[i][rest]])
     x = obs.x[i]
     try:
-        router = Router(goal[None], obs.radius[i:i + 1], ox, orad, x[None], posts=True)
+        router = Router(goal[None], obs.radius[i:i + 1], ox, orad, x[None], posts=True, sealed=True)
     except ValueError:  # the goal sealed by the agents at rest (no zero level set for the fast marching)
         return None
     return router if router.reaches(x, REACH * obs.radius[i]) else None

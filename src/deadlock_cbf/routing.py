@@ -106,7 +106,8 @@ class _Field:
     """Geodesic distance fields to K goals on one grid: values (K, C) and gradients (K, C, d) at the C cell centres
     (row-major over ``shape``; the first centre at ``lo``, side ``cell``)."""
 
-    def __init__(self, ox: Array, orad: Array, radius: float, goals: Array, points: Array) -> None:
+    def __init__(self, ox: Array, orad: Array, radius: float, goals: Array, points: Array, sealed: bool = False
+                 ) -> None:
         d = goals.shape[1]
         pad = 4.0 * radius
         lo = np.minimum(points.min(axis=0), (ox - orad[:, None]).min(axis=0)) - pad
@@ -122,7 +123,16 @@ class _Field:
         self.free = np.empty((len(goals), *self.shape), dtype=bool)
         for k, g in enumerate(goals):  # zero level set: a sphere of one cell about the goal
             phi = np.sqrt(sum((c - gk) ** 2 for c, gk in zip(centres, g))) - self.cell
-            field = skfmm.distance(np.ma.MaskedArray(phi, blocked & (phi > 0)), dx=self.cell, order=2)
+            try:
+                field = skfmm.distance(np.ma.MaskedArray(phi, blocked & (phi > 0)), dx=self.cell, order=2)
+            except ValueError:  # no free cell borders the goal's sphere: the goal lies within ρ_g r of a wall or a
+                # filler (a goal the disc fits at, in the mouth of a corner the map closes); its own neighbourhood,
+                # ρ_g r beyond the sphere, is freed — the agent reaches its goal from there; where nothing else
+                # reaches that neighbourhood the goal is sealed, as any goal the map cuts off
+                if sealed:
+                    raise
+                near = phi <= GRID_CLEARANCE * radius
+                field = skfmm.distance(np.ma.MaskedArray(phi, blocked & ~near), dx=self.cell, order=2)
             value = np.ma.filled(field.astype(float), np.inf) + self.cell  # the distance from the sphere, + its radius
             value[phi <= 0] = np.maximum(phi[phi <= 0] + self.cell, 0.0)  # inside the sphere: the distance itself
             self.free[k] = free = np.isfinite(value)
@@ -343,11 +353,14 @@ class Router:
             each point (several scenarios batched: an agent routes on its own scenario's map); None: one map.
         posts: put every obstacle on the map, posts too (:func:`walls` keeps only the clusters larger than WALL
             radii); a detour's map (:mod:`deadlock_cbf.detour`).
+        sealed: a goal that no free cell of the grid borders (the map within ρ_g r of it all round) raises
+            ValueError — a detour's plan, whose map of agents at rest crowds the goal, counts it sealed; by default
+            the goal's own neighbourhood is freed instead, so that a route always leads to its goal.
     """
 
     def __init__(self, goals: Array, radii: Array, obstacles_x: Array, obstacles_r: Array, points: Array | None = None,
                  groups: NDArray[np.int_] | None = None, obstacle_groups: NDArray[np.int_] | None = None,
-                 point_groups: NDArray[np.int_] | None = None, *, posts: bool = False) -> None:
+                 point_groups: NDArray[np.int_] | None = None, *, posts: bool = False, sealed: bool = False) -> None:
         self.goals_ = np.asarray(goals, dtype=float)
         self.radii = np.asarray(radii, dtype=float)
         d = self.goals_.shape[1]
@@ -366,7 +379,7 @@ class Router:
                 wx, wr, fx, fr = _map_parts(ox, orad, float(radius), posts)
                 wx, wr = np.concatenate([wx, fx]), np.concatenate([wr, fr])  # closed_map
                 if len(wr):
-                    field = _Field(wx, wr, float(radius), self.goals_[agents], cover)
+                    field = _Field(wx, wr, float(radius), self.goals_[agents], cover, sealed)
                     self._plans.append(_Plan(agents, self.goals_[agents], self.radii[agents], wx, wr, fx,
                                              fr + GRID_CLEARANCE * radius, field))
 
