@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from conftest import drive_agents, random_params
@@ -305,3 +305,18 @@ def test_a_goal_the_map_closes_round_is_still_routed_to(scale):
                   obstacles_x=ox, obstacles_r=orad, steps=1200)
     for method in ("clf-cbf", "adaptive"):
         assert compute_metrics(simulate(sc, Controller(method), stop_when_settled=True))["all_reached"], method
+
+
+@settings(max_examples=150, deadline=None)
+@given(xr=st.floats(14.6, 15.3), tilt=st.floats(-0.3, 0.3), gx=st.floats(12.0, 14.5), gy=st.floats(6.5, 8.0),
+       scale=st.floats(0.2, 5.0))
+def test_every_goal_the_disc_fits_at_is_routed_to(xr, tilt, gx, gy, scale):
+    """Two walls meeting at a corner (the second at x ≈ ``xr``, tilted), a goal anywhere the disc fits near the corner:
+    the Router builds (no fast-marching error) and routes an agent at its goal to the goal itself."""
+    r = scale
+    ox = np.concatenate([wall([0.0, 9.0], [15.0, 9.0]), wall([xr, 9.0], [xr + tilt, 0.0])]) * r
+    orad = np.full(len(ox), 0.5 * r)
+    goal = np.array([gx, gy]) * r
+    assume(np.min(np.linalg.norm(ox - goal, axis=1) - orad) > 1.001 * r)
+    router = Router(goal[None], np.array([r]), ox, orad, points=np.array([[5.0, 3.0]]) * r)
+    np.testing.assert_array_equal(router.goals(goal[None]), goal[None])
