@@ -11,6 +11,8 @@ from deadlock_cbf.errors import ScenarioError
 from deadlock_cbf.metrics import compute_metrics
 from deadlock_cbf.params import preset
 from deadlock_cbf.reachability import unreachable_goals
+from deadlock_cbf.sweep.tasks import build_scenario
+from deadlock_cbf.world import World
 
 LAYOUTS = {"t-junction": [3, 12, 21], "two-rooms": [2, 12, 24], "warehouse": [1, 20, 40], "post-swap": [2, 12, 24],
            "crowd-3d-obstacles": [1, 20, 40]}
@@ -22,6 +24,21 @@ def _clear(points, radii, ox, orad):
     np.fill_diagonal(d, np.inf)
     do = np.linalg.norm(points[:, None] - ox[None], axis=-1) - radii[:, None] - orad[None]
     return min(d.min(), do.min())
+
+
+def _routed_home(sc):
+    """The routes of ``sc`` build (no fast-marching error) and lead each agent at its goal to the goal itself."""
+    world = World.of([sc], "geodesic")
+    if world.router is not None:
+        np.testing.assert_array_equal(world.router.goals(sc.goals), sc.goals)
+
+
+@pytest.mark.parametrize(("n", "seed"), [(12, 54), (24, 98), (24, 110)])
+def test_two_rooms_goals_in_front_of_a_closed_corner_are_routed(n, seed):
+    """Instances on which the route's fast marching raised (a goal in front of a room corner whose mouth the map
+    closes: no free grid cell bordered it), single integrators and unicycles."""
+    for dynamics in ("single_integrator", "unicycle"):
+        _routed_home(build_scenario({"builtin": "two-rooms", "agents": n, "dynamics": dynamics}, seed))
 
 
 @settings(max_examples=25, deadline=None)
@@ -36,6 +53,7 @@ def test_instances_are_valid(name, size, seed):
     assert _clear(sc.goals, sc.radii, sc.obstacles_x, sc.obstacles_r) > 0
     if sc.starts.shape[1] == 2:
         assert len(unreachable_goals(sc.starts, sc.goals, sc.radii, sc.obstacles_x, sc.obstacles_r)) == 0
+    _routed_home(sc)
     again = builtin(name, n, seed)
     np.testing.assert_array_equal(again.starts, sc.starts)
     np.testing.assert_array_equal(again.goals, sc.goals)
