@@ -3,7 +3,7 @@ alone from where it stands (same map, same method) — a single-agent trap (a ro
 many-agent one.
 
     python benchmarks/stuck.py obstacle-field 20 adaptive:232 deadlock-resolution:217 [--preset roundabout]
-                               [--dynamics unicycle] [--scale 0.1]
+                               [--dynamics unicycle] [--scale 0.1] [--steps 6000]
     python benchmarks/stuck.py --results out/screen/results.csv [--only "obstacle field"]
 
 The second form goes through every run of a sweep's ``results.csv`` that did not bring every agent home (runs of a
@@ -108,14 +108,18 @@ def main() -> None:
     ap.add_argument("--preset", default="roundabout")
     ap.add_argument("--dynamics", choices=["single_integrator", "unicycle"], help="re-time the class's agents")
     ap.add_argument("--scale", type=float, default=1.0, help="every length × this (positive)")
+    ap.add_argument("--steps", type=int, help="the step budget of each run (default: the class's)")
     ap.add_argument("--results", type=Path, help="a sweep's results.csv: every run in it not home")
     ap.add_argument("--only", help="with --results: the runs whose label contains this text")
     args = ap.parse_args()
     if not 0 < args.scale < np.inf:
         ap.error(f"--scale must be a finite number > 0. Got {args.scale!r}")
+    if args.steps is not None and args.steps < 1:
+        ap.error(f"--steps must be a whole number ≥ 1 (the step budget). Got {args.steps}")
     if args.results is not None:
-        if args.scenario is not None:
-            ap.error("give either --results or SCENARIO AGENTS METHOD:SEED …, not both")
+        if args.scenario is not None or args.steps is not None:
+            ap.error("give either --results (its runs keep the sweep's budget) or SCENARIO AGENTS METHOD:SEED … "
+                     "[--steps N], not both")
         if not args.results.is_file():
             ap.error(f"--results {str(args.results)!r} is not a file (a sweep folder's results.csv)")
         print("\n".join(from_results(args.results, args.only)), flush=True)
@@ -126,8 +130,8 @@ def main() -> None:
         method, _, seed = run.rpartition(":")
         if not method or not seed.isdigit():
             ap.error(f"a run is METHOD:SEED (e.g. adaptive:232). Got {run!r}")
-        print("\n".join(stuck(args.scenario, args.agents, method, int(seed), args.preset, dynamics=args.dynamics,
-                               scale=args.scale)), flush=True)
+        print("\n".join(stuck(args.scenario, args.agents, method, int(seed), args.preset, steps=args.steps,
+                               dynamics=args.dynamics, scale=args.scale)), flush=True)
 
 
 if __name__ == "__main__":

@@ -57,3 +57,15 @@ def test_a_scale_that_is_not_positive_is_a_clear_error():
     out = subprocess.run([sys.executable, str(SCRIPT), "gap", "2", "adaptive:3", "--scale", "-1"],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "--scale must be a finite number > 0. Got -1.0" in out.stderr
+
+
+def test_steps_sets_each_runs_budget():
+    """``--steps N``: each run stops after N steps — adaptive, which brings both agents through the gap within the
+    class's budget, has both still on their way after 20 steps; a budget below one step is a clear error."""
+    out = subprocess.run([sys.executable, str(SCRIPT), "gap", "2", "adaptive:3", "--steps", "20"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.startswith("adaptive 3: 2 of 2 not home"), out.stderr
+    assert stuck.stuck("gap", 2, "adaptive", 3, "roundabout") == ["adaptive 3: 0 of 2 not home"]
+    out = subprocess.run([sys.executable, str(SCRIPT), "gap", "2", "adaptive:3", "--steps", "0"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "--steps must be a whole number ≥ 1 (the step budget). Got 0" in out.stderr
