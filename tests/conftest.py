@@ -67,6 +67,7 @@ def random_params(rng: np.random.Generator, formulation: str, **fixed):
                   speed_factor=rng.uniform(0.8, 1.5), escape_angle=rng.uniform(2.0, 3.0),
                   stall_speed=rng.uniform(0.05, 0.2), risk_tau=rng.uniform(0.2, 0.9), alpha_robot=rng.uniform(0.3, 0.9),
                   wait_pace=rng.uniform(0.6, 2.4), detour_after=rng.uniform(4.0, 16.0))
+        ch.update(theta_queue=ch["theta_max"] * rng.uniform(0.5, 0.9))
         base = preset("roundabout")
     ch.update(fixed)
     return Params.from_mapping(ch, base=base)

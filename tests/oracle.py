@@ -265,6 +265,24 @@ def roundabout_keep_right(p: Params, obs, w, goal):
     return obs.x + np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], axis=1)
 
 
+def roundabout_bound(p: Params, obs, w):
+    """(N,) θ_b, the rotation's bound before the wedge escape (2D): θ_max, or with theta_queue where confined
+    θ_q + (θ_max − θ_q) o_i, o_i = max_{j agent ahead} w_ij^{1/λ} clip(ū_jᵀ(x_i − x_j)/‖x_i − x_j‖ / (½γr_j), 0, 1)."""
+    if p.theta_queue is None:
+        return np.full(obs.x.shape[0], p.theta_max)
+    eg = obs.goal - obs.x
+    dist = np.linalg.norm(eg, axis=1)
+    e = eg / np.where(dist > 0, dist, 1.0)[:, None]
+    back = obs.x[:, None, :] - obs.other_x
+    ahead = obs.mask & ~obs.other_static & (np.einsum("nkd,nd->nk", -back, e) > 0)
+    sep = np.linalg.norm(back, axis=2)
+    toward = np.einsum("nkd,nkd->nk", others_u(obs), back) / np.where(sep > 0, sep, 1.0)
+    toward = toward / (0.5 * p.gamma * obs.other_radius)
+    o = np.where(ahead, w ** (1.0 / p.activation_range) * np.clip(toward, 0.0, 1.0), 0.0).max(axis=1, initial=0.0)
+    queue = p.theta_queue + (p.theta_max - p.theta_queue) * o
+    return np.where(confined(obs) & (p.theta_queue < p.theta_max), queue, p.theta_max)
+
+
 def roundabout_build(p: Params, method: str, obs):
     n, d = obs.x.shape
     risk, h_scaled, h, gh = roundabout_risk(p, obs)
@@ -324,7 +342,8 @@ def roundabout_build(p: Params, method: str, obs):
     else:
         theta = np.clip(angle(obs.Q), 0.0, p.escape_angle)
         sense = np.ones(n)
-    cap = p.theta_max + stall * (p.escape_angle - p.theta_max)
+    bound = roundabout_bound(p, obs, w) if d == 2 else np.full(n, p.theta_max)
+    cap = bound + stall * (p.escape_angle - bound)
     if d == 2:
         Q, axis = rot2(theta), None
     else:

@@ -22,6 +22,7 @@ from deadlock_cbf.simulator import initial_state
 _STATE = {"theta0", "risk_tau", "sensing_radius", "route", "detour_after"}  # route, detour_after: the simulator's
 #: (tests/test_routing.py, tests/test_detour.py)
 _DISCRETE = {"formulation", "responsibility", "clf_mode"}
+_PLANAR = {"theta_queue"}  # read only in 2D (the queue's bound: the turning sense and keep right are 2D)
 #: the other value of each discrete parameter (from the default)
 _SWITCHED = {"responsibility": "risk", "clf_mode": "track"}
 
@@ -121,7 +122,7 @@ def _base(formulation: str, d: int, name: str, world) -> Params:
 @pytest.mark.parametrize("formulation", ["paper", "roundabout"])
 def test_every_parameter_is_read_where_the_oracle_reads_it(formulation, d):
     names = [n for n in (*COMMON_PARAMETERS, *FORMULATIONS[formulation].parameters)
-             if n not in _STATE | _DISCRETE]
+             if n not in _STATE | _DISCRETE and not (d == 3 and n in _PLANAR)]
     for name in names:
         world = _world(11 + d, d)
         p = _base(formulation, d, name, world)

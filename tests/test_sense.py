@@ -171,3 +171,65 @@ def test_long_two_way_corridor_takes_its_lanes_before_the_streams_meet(seed):
     for method in RESOLVING:
         m = _run(sc, method)
         assert m["all_reached"] and m["collisions"] == 0 and m["fallbacks"] == 0, (method, m["final_distance"])
+
+
+def _queue_qp(p, rng, scale, walls, leader):
+    """Agent 0's QP (resolution methods) and command (every method), moving at its nominal pace along a random
+    heading towards a goal 6 radii away, with an agent straight ahead on its line: ``leader`` = "away" (1.3–2
+    radius sums ahead, going the same way: a queue), "coming" (in contact, coming towards it faster than ½γr: o = 1);
+    walls of discs on both sides within CONFINED radii (``walls``) or none."""
+    L, m = scale, p.margin
+    r0, rj = L * rng.uniform(0.7, 1.3), L * rng.uniform(0.7, 1.3)
+    D = (r0 + rj + m) * (rng.uniform(1.3, 2.0) if leader == "away" else 1.0)
+    x = np.array([[0.0, 0.0], [D, 0.0]])
+    g = np.array([[6.0 * r0, 0.0], [30.0 * L if leader == "away" else -30.0 * L, 0.0]])
+    u = np.array([[0.5 * p.gamma * r0, 0.0],
+                  [(1.0 if leader == "away" else -1.0) * rng.uniform(0.6, 1.2) * p.gamma * rj, 0.0]])
+    r = np.array([r0, rj])
+    ox = np.zeros((0, 2))
+    if walls:
+        lateral = max(r0, rj) + L * WALL_R + m + L * rng.uniform(0.6, 1.2)
+        s = np.arange(-6.0, 12.01, 0.6) * L
+        ox = np.concatenate([np.stack([s, np.full_like(s, lateral)], 1), np.stack([s, np.full_like(s, -lateral)], 1)])
+    phi = rng.uniform(-np.pi, np.pi)
+    rot = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    x, g, u, ox = (a @ rot.T for a in (x, g, u, ox))
+    orad, Q = np.full(len(ox), L * WALL_R), np.stack([np.eye(2)] * 2)
+    out = {}
+    for method in ("clf-cbf", *RESOLVING):
+        ctl = Controller(method, p)
+        obs = observe(x, g, r, Q, u, ox if walls else None, orad if walls else None,
+                      waiting=waits(ctl, x, g, r, u, ox if walls else None, orad if walls else None))
+        qp = ctl.build(obs)
+        out[method] = (ctl.command_batch(obs).u[0], np.where(qp.present[0], qp.b[0], 0.0), qp.f[0])
+    return out
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10**6), scale=st.sampled_from([0.1, 1.0, 3.0]))
+def test_theta_queue_bounds_the_rotation_of_a_queue_in_a_passage_only(seed, scale):
+    """``theta_queue`` (docs/formulation.md, *wedge escape*): between walls, behind an agent that goes its way,
+    the resolution methods' rotation is bounded by θ_q instead of θ_max (its QP's rotation rows and nominal rate
+    change); with the agent ahead coming towards it in contact (o = 1), or in the open, the QP is the one without
+    it; plain `clf-cbf` commands the same either way — any heading, scale and parameters."""
+    rng = np.random.default_rng(seed)
+    p_on = random_params(rng, "roundabout", u_max=None)
+    p_off = p_on.replace(theta_queue=None)
+    for walls, leader in (("near", "away"), ("near", "coming"), (None, "away")):
+        state = rng.bit_generator.state
+        on = _queue_qp(p_on, rng, scale, walls, leader)
+        rng.bit_generator.state = state  # the same scene without the rule
+        off = _queue_qp(p_off, rng, scale, walls, leader)
+        np.testing.assert_array_equal(on["clf-cbf"][0], off["clf-cbf"][0])
+        for method in RESOLVING:
+            same = np.array_equal(on[method][1], off[method][1]) and np.array_equal(on[method][2], off[method][2])
+            assert same == (walls is None or leader == "coming"), (walls, leader, method)
+
+
+def test_theta_queue_above_theta_max_is_a_clear_error():
+    from deadlock_cbf import InvalidParameterError
+
+    with pytest.raises(InvalidParameterError, match=r"theta_queue must lie in \(0, theta_max\]. Got: theta_queue=2.0"):
+        preset("roundabout").replace(theta_queue=2.0)
+    with pytest.raises(InvalidParameterError, match="theta_queue must be > 0"):
+        preset("roundabout").replace(theta_queue=0.0)

@@ -16,8 +16,10 @@ the evidence):
   the virtual goal can no longer spin onto the agent (mechanism 1);
 * speed bound: ‖u‖∞ ≤ κ_u γ max(‖x_i − g_i‖, r_i) — the CLF-QP's min-norm-plus-slack trade-off otherwise commands
   bursts of several times the nominal speed when the CLF gradient is nearly tangent to an active CBF;
-* wedge escape: θ_cap = θ_max + s_i(θ_esc − θ_max), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
-  away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam;
+* wedge escape: θ_cap = θ_b + s_i(θ_esc − θ_b), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
+  away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam; θ_b = θ_max, or with
+  ``theta_queue`` (2D, off by default) θ_b = θ_q + (θ_max − θ_q) o_i where the agent is confined, o_i how fast the
+  agents ahead come towards it (module ``sense``, :func:`approaching`): in a passage a queue turns its goals less;
 * give way: agent i broadcasts how much it waits — makes no progress towards its goal while away from it,
       waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ ρ_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_w r_i)²)),
   e_i = (g_i − x_i)/‖g_i − x_i‖, ρ_i = max(r_i, κ_p min(‖x_i − g_i‖, 2u_max/γ)) its pace in the open and ρ_i = r_i
@@ -85,7 +87,7 @@ from ..equations.rows import box_rows, cbf_row, cleared, clf_row, cost, track_cl
 from ..equations.so import axis_rotation, rotation_angle, turn_axis
 from .base import METHOD_CODE, Array, Formulation
 from .give_way import ROOM, YIELD, _gate, _pace, _priority, _stall, _waits
-from .sense import _proximity, confined, keep_right, moving, obstacles_lead, turning_sense
+from .sense import _proximity, approaching, confined, keep_right, moving, obstacles_lead, turning_sense
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -114,6 +116,7 @@ class RoundaboutGains(NamedTuple):
     c: float
     steepness: float
     theta_max: float
+    theta_queue: float  #: θ_q (θ_max where the parameter is None: the rule is off)
     omega_max: float
     k_theta: float
     kappa_theta: float
@@ -267,9 +270,14 @@ def rows(g, obs, i, qp):
         theta = min(max(rotation_angle(obs.Q[i]), -g.escape_angle), g.escape_angle)
         lead = w_obstacles > 0.0 and obstacles_lead(g, obs, i, hs, stall, w_agents)
         sense = turning_sense(obs, i, away, theta, lead)
+        # in a passage a moving agent turns its goal at most θ_q unless an agent ahead comes towards it (o_i → 1)
+        bound = g.theta_max
+        if g.theta_queue < g.theta_max and confined(obs, i):
+            bound = g.theta_queue + (g.theta_max - g.theta_queue) * approaching(g, obs, i, hs)
     else:  # 3D: the common sense about the axis n_i
         theta = min(max(rotation_angle(obs.Q[i]), 0.0), g.escape_angle)
         sense = 1.0
+        bound = g.theta_max
     st = sense * theta
     axis = qp.axis[i]
     if d == 3:
@@ -296,7 +304,7 @@ def rows(g, obs, i, qp):
     if g.u_max > 0.0:
         r = box_rows(A, b, present, r, 0, d, g.u_max, g.u_max)
     # the rotation state: |ω| ≤ ω_max and the CBF keeping 0 ≤ σθ ≤ θ_cap (σω ≤ κ(θ_cap − σθ), −σω ≤ κσθ)
-    cap = g.theta_max + stall * (g.escape_angle - g.theta_max)
+    cap = bound + stall * (g.escape_angle - bound)  # a stalled agent may turn further, up to θ_esc
     r = box_rows(A, b, present, r, d, 1, g.omega_max, g.omega_max)
     upper = max(g.kappa_theta * (cap - st), -g.omega_max)
     lower = max(g.kappa_theta * st, -g.omega_max)
@@ -341,7 +349,8 @@ def _gains(p: Params, method: str, d: int) -> RoundaboutGains:
     return RoundaboutGains(
         method=METHOD_CODE[method], omega_c=p.omega_c, scalar_rate=True,
         u_max=-1.0 if p.u_max is None else p.u_max, by_risk=p.responsibility == "risk", margin=p.margin, gamma=p.gamma,
-        alpha=p.alpha, p=p.p, q=p.q, c=p.c, steepness=p.steepness, theta_max=p.theta_max, omega_max=p.omega_max,
+        alpha=p.alpha, p=p.p, q=p.q, c=p.c, steepness=p.steepness, theta_max=p.theta_max,
+        theta_queue=p.theta_max if p.theta_queue is None else p.theta_queue, omega_max=p.omega_max,
         k_theta=p.k_theta, kappa_theta=p.kappa_theta, goal_gate=p.goal_gate, wait_gate=p.wait_gate,
         wait_pace=p.wait_pace, escape_angle=p.escape_angle, stall_speed=p.stall_speed,
         activation_range=p.activation_range, speed_factor=p.speed_factor, track=p.clf_mode == "track",
@@ -374,7 +383,7 @@ def _broadcast(p: Params, previous: Array, u: Array, dt: float) -> Array:
 
 FORMULATION = Formulation(
     name="roundabout",
-    parameters=("theta_max", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "wait_gate",
+    parameters=("theta_max", "theta_queue", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "wait_gate",
                 "wait_pace", "activation_range", "speed_factor", "escape_angle", "stall_speed", "clf_mode",
                 "alpha_robot", "detour_after"),
     gains=_gains, n_extra=N_EXTRA, next_rotation=_next_rotation, broadcast_velocity=_broadcast,

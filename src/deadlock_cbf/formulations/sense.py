@@ -39,7 +39,7 @@ from numba import njit
 from .. import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .give_way import _stall
 
-__all__ = ["CLOSED", "SIDE_SWITCH", "PASSAGE_LEAD", "KEEP_RIGHT", "CONFINED", "confined", "moving"]
+__all__ = ["CLOSED", "SIDE_SWITCH", "PASSAGE_LEAD", "KEEP_RIGHT", "CONFINED", "approaching", "confined", "moving"]
 
 #: |θ| [rad] below which the rotation counts as closed: its turning sense may then be chosen anew
 CLOSED = 1e-3
@@ -175,6 +175,23 @@ def confined(obs, i):
             if np.sqrt(dist2) - obs.other_radius[i, j] - ri < CONFINED * ri:
                 return True
     return False
+
+
+@njit(cache=True, inline="always")
+def approaching(g, obs, i, hs):
+    """o_i = max_{j agent ahead} w_ij^{1/λ} clip(ū_jᵀ(x_i − x_j)/‖x_i − x_j‖ / (½ γ r_j), 0, 1): how fast the sensed
+    agents ahead of agent i (along its routed goal direction) come towards it — 1 at the nominal pace of an agent
+    one radius from its goal, 0 for a queue's leader moving away or at rest; hs (K,): h_ij of every sensed other."""
+    ex, ey = _heading(obs, i)
+    ri, most = obs.radius[i], 0.0
+    for j in range(obs.other_x.shape[1]):
+        if obs.mask[i, j] and not obs.other_static[i, j] and _in_way(obs, i, j, ex, ey, np.inf):  # agents ahead
+            rj, rsum = obs.other_radius[i, j], ri + obs.other_radius[i, j] + g.margin
+            dx, dy = obs.x[i, 0] - obs.other_x[i, j, 0], obs.x[i, 1] - obs.other_x[i, j, 1]
+            dist = max(np.sqrt(dx * dx + dy * dy), 1e-300)
+            toward = (obs.other_u[i, j, 0] * dx + obs.other_u[i, j, 1] * dy) / (dist * 0.5 * g.gamma * rj)
+            most = max(most, _proximity(hs[j], rsum) ** (1.0 / g.activation_range) * min(max(toward, 0.0), 1.0))
+    return most
 
 
 @njit(cache=True, inline="always")
