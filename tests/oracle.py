@@ -249,17 +249,28 @@ def roundabout_lead(p: Params, obs, w, stall, w_agents):
     return (stall * block > w_agents) | (stall * passage > 0.3)
 
 
-def roundabout_keep_right(p: Params, obs, w, goal):
-    """(N, 2) the steered goal turned clockwise about x_i by φ_i = 0.3 max_{j agent ahead} w_ij^{1/λ} o_j, with
-    o_j = clip(−ū_jᵀe_i/(½γr_j), 0, 1) and e_i the unit routed-goal direction, where the surface of a sensed obstacle
-    at rest lies within 5 r_i of agent i's."""
+def coming(p: Params, obs, w, radial):
+    """(N,) max_{j agent ahead of i along e_i} w_ij^{1/λ} clip(v_ij/(½γr_j), 0, 1), v_ij how fast j comes: towards
+    i, ū_jᵀ(x_i − x_j)/‖x_i − x_j‖ (``radial``), or against e_i, −ū_jᵀe_i (e_i the unit routed-goal direction)."""
     eg = obs.goal - obs.x
     dist = np.linalg.norm(eg, axis=1)
     e = eg / np.where(dist > 0, dist, 1.0)[:, None]
-    ahead = obs.mask & ~obs.other_static & (np.einsum("nkd,nd->nk", obs.other_x - obs.x[:, None, :], e) > 0)
-    speed = -np.einsum("nkd,nd->nk", others_u(obs), e) / (0.5 * p.gamma * np.where(ahead, obs.other_radius, 1.0))
+    back = obs.x[:, None, :] - obs.other_x
+    ahead = obs.mask & ~obs.other_static & (np.einsum("nkd,nd->nk", -back, e) > 0)
+    if radial:
+        sep = np.linalg.norm(back, axis=2)
+        v = np.einsum("nkd,nkd->nk", others_u(obs), back) / np.where(sep > 0, sep, 1.0)
+    else:
+        v = -np.einsum("nkd,nd->nk", others_u(obs), e)
+    speed = v / (0.5 * p.gamma * np.where(ahead, obs.other_radius, 1.0))
     wl = w ** (1.0 / p.activation_range)
-    phi = 0.3 * confined(obs) * np.where(ahead, wl * np.clip(speed, 0.0, 1.0), 0.0).max(axis=1, initial=0.0)
+    return np.where(ahead, wl * np.clip(speed, 0.0, 1.0), 0.0).max(axis=1, initial=0.0)
+
+
+def roundabout_keep_right(p: Params, obs, w, goal):
+    """(N, 2) the steered goal turned clockwise about x_i by φ_i = 0.3 · coming (against e_i) where the surface of a
+    sensed obstacle at rest lies within 5 r_i of agent i's."""
+    phi = 0.3 * confined(obs) * coming(p, obs, w, radial=False)
     c, s = np.cos(phi), np.sin(phi)
     rel = goal - obs.x
     return obs.x + np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], axis=1)
@@ -267,19 +278,10 @@ def roundabout_keep_right(p: Params, obs, w, goal):
 
 def roundabout_bound(p: Params, obs, w):
     """(N,) θ_b, the rotation's bound before the wedge escape (2D): θ_max, or with theta_queue where confined
-    θ_q + (θ_max − θ_q) o_i, o_i = max_{j agent ahead} w_ij^{1/λ} clip(ū_jᵀ(x_i − x_j)/‖x_i − x_j‖ / (½γr_j), 0, 1)."""
+    θ_q + (θ_max − θ_q) o_i, o_i = coming (towards i)."""
     if p.theta_queue is None:
         return np.full(obs.x.shape[0], p.theta_max)
-    eg = obs.goal - obs.x
-    dist = np.linalg.norm(eg, axis=1)
-    e = eg / np.where(dist > 0, dist, 1.0)[:, None]
-    back = obs.x[:, None, :] - obs.other_x
-    ahead = obs.mask & ~obs.other_static & (np.einsum("nkd,nd->nk", -back, e) > 0)
-    sep = np.linalg.norm(back, axis=2)
-    toward = np.einsum("nkd,nkd->nk", others_u(obs), back) / np.where(sep > 0, sep, 1.0)
-    toward = toward / (0.5 * p.gamma * obs.other_radius)
-    o = np.where(ahead, w ** (1.0 / p.activation_range) * np.clip(toward, 0.0, 1.0), 0.0).max(axis=1, initial=0.0)
-    queue = p.theta_queue + (p.theta_max - p.theta_queue) * o
+    queue = p.theta_queue + (p.theta_max - p.theta_queue) * coming(p, obs, w, radial=True)
     return np.where(confined(obs) & (p.theta_queue < p.theta_max), queue, p.theta_max)
 
 

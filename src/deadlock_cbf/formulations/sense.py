@@ -178,20 +178,31 @@ def confined(obs, i):
 
 
 @njit(cache=True, inline="always")
-def approaching(g, obs, i, hs):
-    """o_i = max_{j agent ahead} w_ij^{1/λ} clip(ū_jᵀ(x_i − x_j)/‖x_i − x_j‖ / (½ γ r_j), 0, 1): how fast the sensed
-    agents ahead of agent i (along its routed goal direction) come towards it — 1 at the nominal pace of an agent
-    one radius from its goal, 0 for a queue's leader moving away or at rest; hs (K,): h_ij of every sensed other."""
+def _coming(g, obs, i, hs, radial):
+    """max_{j agent ahead} w_ij^{1/λ} clip(v_j / (½ γ r_j), 0, 1) over the sensed agents j ahead of agent i along its
+    routed goal direction e_i, v_j how fast j comes: towards i itself, ū_jᵀ(x_i − x_j)/‖x_i − x_j‖ (``radial``),
+    or against e_i, −ū_jᵀe_i; 1 at the nominal pace of an agent one radius from its goal. hs (K,): h_ij."""
     ex, ey = _heading(obs, i)
     ri, most = obs.radius[i], 0.0
     for j in range(obs.other_x.shape[1]):
         if obs.mask[i, j] and not obs.other_static[i, j] and _in_way(obs, i, j, ex, ey, np.inf):  # agents ahead
             rj, rsum = obs.other_radius[i, j], ri + obs.other_radius[i, j] + g.margin
-            dx, dy = obs.x[i, 0] - obs.other_x[i, j, 0], obs.x[i, 1] - obs.other_x[i, j, 1]
-            dist = max(np.sqrt(dx * dx + dy * dy), 1e-300)
-            toward = (obs.other_u[i, j, 0] * dx + obs.other_u[i, j, 1] * dy) / (dist * 0.5 * g.gamma * rj)
-            most = max(most, _proximity(hs[j], rsum) ** (1.0 / g.activation_range) * min(max(toward, 0.0), 1.0))
+            if radial:
+                dx, dy = obs.x[i, 0] - obs.other_x[i, j, 0], obs.x[i, 1] - obs.other_x[i, j, 1]
+                dist = max(np.sqrt(dx * dx + dy * dy), 1e-300)
+                toward = (obs.other_u[i, j, 0] * dx + obs.other_u[i, j, 1] * dy) / (dist * 0.5 * g.gamma * rj)
+            else:
+                toward = -(obs.other_u[i, j, 0] * ex + obs.other_u[i, j, 1] * ey) / (0.5 * g.gamma * rj)
+            w = _proximity(hs[j], rsum) ** (1.0 / g.activation_range)
+            most = max(most, w * min(max(toward, 0.0), 1.0))
     return most
+
+
+@njit(cache=True, inline="always")
+def approaching(g, obs, i, hs):
+    """o_i: how fast the sensed agents ahead of agent i come towards it (:func:`_coming`, radially) — 0 for a
+    queue's leader moving away or at rest; hs (K,): h_ij of every sensed other."""
+    return _coming(g, obs, i, hs, True)
 
 
 @njit(cache=True, inline="always")
@@ -200,14 +211,7 @@ def keep_right(g, obs, i, hs, gi):
     confined; hs (K,): h_ij of every sensed other."""
     if not confined(obs, i):
         return
-    ex, ey = _heading(obs, i)
-    ri, oncoming = obs.radius[i], 0.0
-    for j in range(obs.other_x.shape[1]):
-        if obs.mask[i, j] and not obs.other_static[i, j] and _in_way(obs, i, j, ex, ey, np.inf):  # agents ahead
-            rj, rsum = obs.other_radius[i, j], ri + obs.other_radius[i, j] + g.margin
-            toward = -(obs.other_u[i, j, 0] * ex + obs.other_u[i, j, 1] * ey) / (0.5 * g.gamma * rj)
-            w = _proximity(hs[j], rsum) ** (1.0 / g.activation_range)
-            oncoming = max(oncoming, w * min(max(toward, 0.0), 1.0))
+    oncoming = _coming(g, obs, i, hs, False)
     if oncoming > 0.0:
         c, s = np.cos(KEEP_RIGHT * oncoming), np.sin(KEEP_RIGHT * oncoming)
         dx, dy = gi[0] - obs.x[i, 0], gi[1] - obs.x[i, 1]
