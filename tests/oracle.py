@@ -278,11 +278,11 @@ def roundabout_keep_right(p: Params, obs, w, goal):
 
 def roundabout_bound(p: Params, obs, w):
     """(N,) θ_b, the rotation's bound before the wedge escape (2D): θ_max, or with theta_queue where confined
-    θ_q + (θ_max − θ_q) o_i, o_i = coming (towards i)."""
-    if p.theta_queue is None:
+    θ_q + (θ_max − θ_q) o_i, o_i = coming (towards i); a θ_q at or above θ_max bounds nothing further."""
+    if p.theta_queue is None or p.theta_queue >= p.theta_max:
         return np.full(obs.x.shape[0], p.theta_max)
     queue = p.theta_queue + (p.theta_max - p.theta_queue) * coming(p, obs, w, radial=True)
-    return np.where(confined(obs) & (p.theta_queue < p.theta_max), queue, p.theta_max)
+    return np.where(confined(obs), queue, p.theta_max)
 
 
 def roundabout_build(p: Params, method: str, obs):

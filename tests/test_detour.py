@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import drive_agents, observed, random_params
 from deadlock_cbf import Controller, InvalidParameterError, Params, Scenario, compute_metrics, preset, simulate
-from deadlock_cbf.detour import LOCAL, WAITING, at_rest, plan, tick
+from deadlock_cbf.detour import LEFT, LOCAL, WAITING, at_rest, left, plan, tick
+from deadlock_cbf.detour import step as detour_step
 from deadlock_cbf.simulator import initial_state, step
 
 
@@ -168,3 +169,35 @@ def test_a_plan_reaches_an_agent_in_the_mouth_of_the_gap_it_closes(scale):
     assert router.reaches(x, REACH * scale)
     goals = router.goals(x[None])[0]
     assert goals[0] < x[0], "the plan leads back out of the lane, not on through the parked agent"
+
+
+@settings(max_examples=10, deadline=None)
+@given(scale=st.floats(0.2, 5.0), seed=st.integers(0, 10**6), away=st.floats(1.05, 3.0))
+def test_a_detour_holds_while_the_agents_it_planned_round_hold_their_places(scale, seed, away):
+    """The traveller at the corridor's mouth plans round the agent parked in it. While that agent stays (or moves
+    within LEFT of its place), or once the traveller is far from the place, the detour holds; when it has left its
+    place (beyond LEFT r_j) while the traveller stands beside it, the traveller plans anew at once — the agent now
+    on its way (not at rest), nothing is left to plan round and the traveller steers by its route again."""
+    sc, p = corridor_hold(scale), _params(seed % 1000, scale)
+    rng = np.random.default_rng(seed)
+    mouth, place = np.array([-3.1, 0.0]) * scale, sc.goals[1]
+    x = np.stack([mouth, place])
+    det = plan(observed(x, sc.goals, sc.radii, np.zeros((2, 2))), 0, sc.goals[0], sc.obstacles_x, sc.obstacles_r,
+               p.gamma, p.stall_speed)
+    assert det is not None and len(det.held_x) == 1
+
+    def after(x1, u1, x0=mouth):
+        obs = observed(np.stack([x0, x1]), sc.goals, sc.radii, np.stack([np.zeros(2), u1]))
+        clock, out = detour_step(np.zeros(2), (det, None), obs, np.zeros(2), sc.goals,
+                                 lambda i: (sc.obstacles_x, sc.obstacles_r), 0.05, 10.0, p.gamma, p.stall_speed)
+        return left(obs, 0, det), out
+
+    turn = rng.uniform(0, 2 * np.pi)
+    offset = np.array([np.cos(turn), np.sin(turn)]) * scale
+    still, out = after(place + 0.9 * LEFT * offset, np.zeros(2))
+    assert not still and out[0] is det, "within LEFT of its place it holds it"
+    fast = np.array([2.0 * p.gamma * scale, 0.0])
+    gone, out = after(place + away * LEFT * offset, fast)
+    assert gone and out == (), "it left its place beside the traveller: planned anew, nothing at rest, no detour"
+    far, out = after(place + away * LEFT * offset, fast, x0=mouth - np.array([LOCAL + 4.0, 0.0]) * scale)
+    assert not far and out[0] is det, "the traveller far from the place: the plan is kept"

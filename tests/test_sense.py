@@ -226,10 +226,27 @@ def test_theta_queue_bounds_the_rotation_of_a_queue_in_a_passage_only(seed, scal
             assert same == (walls is None or leader == "coming"), (walls, leader, method)
 
 
-def test_theta_queue_above_theta_max_is_a_clear_error():
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10**6), above=st.floats(1.0, 3.0))
+def test_theta_queue_at_or_above_theta_max_is_the_rule_off(seed, above):
+    """θ_q ≥ θ_max bounds no rotation further (``theta_max`` can be set below the default θ_q without an error):
+    the QP behind a leader between walls is the one with ``theta_queue=None``."""
+    rng = np.random.default_rng(seed)
+    p_off = random_params(rng, "roundabout", u_max=None).replace(theta_queue=None)
+    p_high = p_off.replace(theta_queue=p_off.theta_max * above)
+    state = rng.bit_generator.state
+    high = _queue_qp(p_high, rng, 1.0, "near", "away")
+    rng.bit_generator.state = state
+    off = _queue_qp(p_off, rng, 1.0, "near", "away")
+    for method in ("clf-cbf", *RESOLVING):
+        for a, b in zip(high[method], off[method]):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_theta_queue_not_positive_is_a_clear_error():
     from deadlock_cbf import InvalidParameterError
 
-    with pytest.raises(InvalidParameterError, match=r"theta_queue must lie in \(0, theta_max\]. Got: theta_queue=2.0"):
-        preset("roundabout").replace(theta_queue=2.0)
     with pytest.raises(InvalidParameterError, match="theta_queue must be > 0"):
         preset("roundabout").replace(theta_queue=0.0)
+    with pytest.raises(InvalidParameterError, match="theta_queue must be > 0"):
+        preset("roundabout").replace(theta_queue=-0.5)

@@ -43,10 +43,11 @@ def test_library_runs_measured_as_the_issue_reports():
     reported |ω| up to 35 rad/s, speed 18.5, 0.55 ω sign changes per robot per second, zig-zag share 6.4 %; since the
     obstacle changes of issue 12 (obstacles count only where an agent stalls; turning away from them) the same run
     gave 19.5 rad/s, 17.6, 0.43 and 4.9 %, with the CBF rate α = 3 12.9 rad/s, 16.3, 0.20 and 2.4 %, and keeping
-    right where confined (this version; the robots pass the obstacle on their right) 9.4 rad/s, 18.2, 0.14 and
-    1.6 %; plain clf-cbf on paper-swap 0 %."""
+    right where confined (the robots pass the obstacle on their right) 9.4 rad/s, 18.2, 0.14 and 1.6 %, and with
+    the queue's bound θ_q = π/3 (this version's default) 13.1 rad/s (p99 5.7 instead of 5.2), 17.7, 0.14 and 1.6 %
+    in the same time to goal; plain clf-cbf on paper-swap 0 %."""
     s = command_smoothness(simulate(builtin("obstacle-swap"), Controller("adaptive")))
-    assert max(s["omega_max"]) == pytest.approx(9.4, abs=0.5) and max(s["v_max"]) == pytest.approx(18.2, abs=0.1)
+    assert max(s["omega_max"]) == pytest.approx(13.1, abs=0.5) and max(s["v_max"]) == pytest.approx(17.7, abs=0.1)
     assert np.mean(s["omega_sign_changes_per_s"]) == pytest.approx(0.14, abs=0.05)
     assert np.mean(s["zigzag_share"]) == pytest.approx(0.016, abs=0.01)
     assert command_smoothness(simulate(builtin("paper-swap"), Controller("clf-cbf")))["zigzag_share"] == [0.0] * 4

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import detour
 from .commands import Command
 from .controller import Controller
-from .detour import detoured
+from .detour import Detour, detoured
 from .errors import InvalidInputError, ScenarioError
 from .limits import Limits, limit_rows
 from .observation import Observation, ObservationBatch, as_array
@@ -111,7 +111,7 @@ class Agent:
         self._workspace = np.zeros((0, d)) if workspace is None else as_array("workspace", workspace, (None, d))
         self._router: Router | None = None
         self._clock = np.zeros(1)  #: its net time waiting [s] (:mod:`deadlock_cbf.detour`)
-        self._detours: tuple[Router | None, ...] = ()  #: its detour's route, or none
+        self._detours: tuple[Detour | None, ...] = ()  #: its detour's route, or none
         #: the obstacles (centres, radii, velocities) sensed at the last cycle, read by :meth:`broadcast`
         self._sensed: tuple[ArrayLike | None, ArrayLike | None, ArrayLike | None] = (None, None, None)
 

@@ -62,7 +62,7 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "theta_max": ("θ_max", "rad", "bound of the rotation angle, 0 ≤ θ ≤ θ_max"),
     "theta_queue": ("θ_q", "rad", "2D, where confined: the bound of the rotation angle of a moving agent that no agent "
                     "ahead comes towards, θ_q + (θ_max − θ_q)·o_i (o_i: how fast they come; docs/formulation.md, "
-                    "*wedge escape*); None = θ_max everywhere"),
+                    "*wedge escape*); None or any θ_q ≥ θ_max: θ_max everywhere (the rule off)"),
     "omega_max": ("ω_max", "rad/s", "bound of the rotation rate |ω|"),
     "k_theta": ("k_θ", "1/s", "restoring gain, ω_nom = k_θ(ζ θ_max − θ)"),
     "kappa_theta": ("κ_θ", "1/s", "rate of the CBF keeping θ in [0, θ_max] (κ_θ dt ≤ 1)"),
@@ -154,7 +154,7 @@ class Params:
     margin: float = 0.0
     formulation: str = "roundabout"
     theta_max: float = math.pi / 2
-    theta_queue: float | None = None  # new in this version, off by default: docs/liveness.md, session 31
+    theta_queue: float | None = math.pi / 3  # was None (off; opt-in in session 31): docs/liveness.md, session 32
     omega_max: float = 2.0
     k_theta: float = 4.0
     kappa_theta: float = 10.0
@@ -198,11 +198,6 @@ class Params:
             elif f.name in _UNIT_INTERVAL and not 0 <= value < 1:
                 raise InvalidParameterError(f"{f.name} must be in [0, 1). Got: {f.name}={value!r}")
 
-        if self.theta_queue is not None and not self.theta_queue <= self.theta_max:
-            raise InvalidParameterError(
-                f"theta_queue must lie in (0, theta_max]. Got: theta_queue={self.theta_queue!r}, "
-                f"theta_max={self.theta_max!r}; None (the default) bounds every rotation by theta_max"
-            )
         if not self.theta_max <= self.escape_angle <= math.pi:
             raise InvalidParameterError(
                 f"escape_angle must lie in [theta_max, pi]. Got: escape_angle={self.escape_angle!r}, "

@@ -24,13 +24,13 @@ from numpy.typing import NDArray
 from . import detour
 from .checks import check_run_size, check_step_safety
 from .controller import CommandBatch, Controller
+from .detour import Detour
 from .errors import ScenarioError
 from .faults import Channel, Faults
 from .limits import limit_rows
 from .movers import movers_at
 from .observation import ObservationBatch
 from .rotation import initial_rotation
-from .routing import Router
 from .safety_filter import SafetyFilter
 from .scenarios import Scenario
 from .sensing import IntArray, gather, pressed_neighbours, received_waiting, sensed
@@ -69,7 +69,7 @@ class SimState:
     vw: Array | None = None
     pressed: NDArray[np.bool_] | None = None
     detour_clock: Array | None = None
-    detours: tuple[Router | None, ...] = ()
+    detours: tuple[Detour | None, ...] = ()
 
 
 def initial_state(scenario: Scenario, controller: Controller) -> SimState:
@@ -178,7 +178,7 @@ def advance(world: World, state: SimState, controller: Controller, channel: Chan
 
 
 def _sense(world: World, sensing_radius: float | None, t: float, x: Array, Q: Array, u_last: Array,
-           detours: tuple[Router | None, ...] = ()
+           detours: tuple[Detour | None, ...] = ()
            ) -> tuple[ObservationBatch, IntArray, Callable[..., ObservationBatch]]:
     """Every agent's observation at time ``t`` [s] (no broadcast risk or waiting yet), the sensed neighbours'
     indices (N, K), and a function that gathers it anew with the broadcasts (``risk``, ``waiting``) it is given."""

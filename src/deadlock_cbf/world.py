@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .detour import detoured
+from .detour import Detour, detoured
 from .errors import ScenarioError
 from .limits import Limits
 from .movers import Mover, movers_at
@@ -53,7 +53,7 @@ class World:
     nominal: Nominal | None = None  #: a nominal controller: commands come from the safety filter
     router: Router | None = None  #: the agents' routes round the static obstacles (``route: geodesic``), or None
 
-    def routed_goals(self, x: Array, detours: tuple[Router | None, ...] = ()) -> Array:
+    def routed_goals(self, x: Array, detours: tuple[Detour | None, ...] = ()) -> Array:
         """The goals (N, d) the controllers steer to at positions x (N, d): :mod:`deadlock_cbf.routing`, and for
         the agents with a detour (``detours``) :mod:`deadlock_cbf.detour`."""
         return detoured(self.goals if self.router is None else self.router.goals(x), x, detours)

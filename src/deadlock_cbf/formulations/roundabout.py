@@ -18,7 +18,7 @@ the evidence):
   bursts of several times the nominal speed when the CLF gradient is nearly tangent to an active CBF;
 * wedge escape: θ_cap = θ_b + s_i(θ_esc − θ_b), s_i = exp(−(‖ū_i‖/(ν γ r_i))²) · gate — an agent that stalls
   away from its goal may turn its goal further (up to θ_esc), which backs it out of a jam; θ_b = θ_max, or with
-  ``theta_queue`` (2D, off by default) θ_b = θ_q + (θ_max − θ_q) o_i where the agent is confined, o_i how fast the
+  ``theta_queue`` (2D; θ_q = π/3, None off) θ_b = θ_q + (θ_max − θ_q) o_i where the agent is confined, o_i how fast the
   agents ahead come towards it (module ``sense``, :func:`approaching`): in a passage a queue turns its goals less;
 * give way: agent i broadcasts how much it waits — makes no progress towards its goal while away from it,
       waiting_i = exp(−(max(ū_iᵀe_i, 0)/(ν γ ρ_i))²) · (1 − exp(−‖x_i − g_i‖²/(κ_w r_i)²)),
@@ -116,7 +116,7 @@ class RoundaboutGains(NamedTuple):
     c: float
     steepness: float
     theta_max: float
-    theta_queue: float  #: θ_q (θ_max where the parameter is None: the rule is off)
+    theta_queue: float  #: min(θ_q, θ_max) (θ_max where the parameter is None: the rule is off)
     omega_max: float
     k_theta: float
     kappa_theta: float
@@ -350,7 +350,7 @@ def _gains(p: Params, method: str, d: int) -> RoundaboutGains:
         method=METHOD_CODE[method], omega_c=p.omega_c, scalar_rate=True,
         u_max=-1.0 if p.u_max is None else p.u_max, by_risk=p.responsibility == "risk", margin=p.margin, gamma=p.gamma,
         alpha=p.alpha, p=p.p, q=p.q, c=p.c, steepness=p.steepness, theta_max=p.theta_max,
-        theta_queue=p.theta_max if p.theta_queue is None else p.theta_queue, omega_max=p.omega_max,
+        theta_queue=p.theta_max if p.theta_queue is None else min(p.theta_queue, p.theta_max), omega_max=p.omega_max,
         k_theta=p.k_theta, kappa_theta=p.kappa_theta, goal_gate=p.goal_gate, wait_gate=p.wait_gate,
         wait_pace=p.wait_pace, escape_angle=p.escape_angle, stall_speed=p.stall_speed,
         activation_range=p.activation_range, speed_factor=p.speed_factor, track=p.clf_mode == "track",
