@@ -85,7 +85,7 @@ def test_seeded_trials_are_reproducible_and_distinct():
 
 # --- scaling a scenario: every length, its own settings' too --------------------------------------------------------
 
-from hypothesis import given, settings  # noqa: E402
+from hypothesis import example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from deadlock_cbf.errors import ScenarioError  # noqa: E402
@@ -94,24 +94,28 @@ from deadlock_cbf.runner import resolve_params  # noqa: E402
 from deadlock_cbf.scenarios import Scenario  # noqa: E402
 
 
-def _motion(sc, method, steps):
-    params, _ = resolve_params(sc, None, {})
+def _motion(sc, method, steps, **over):
+    params, _ = resolve_params(sc, None, over)
     return simulate(sc, Controller(method, params), steps=steps)
 
 
 @settings(max_examples=6, deadline=None)
+@example(name="gap", seed=106, scale=1.625, method="adaptive")  # the routed field differs at 10⁻³ there
 @given(name=st.sampled_from(["gap", "obstacle-field", "dense-crowd", "crowd-3d", "intersection"]),
        seed=st.integers(1, 10_000), scale=st.floats(0.05, 20.0), method=st.sampled_from(["adaptive",
                                                                                            "deadlock-resolution"]))
 def test_a_seeded_class_scaled_makes_the_same_motion_scaled(name, seed, scale, method):
     """The seeded classes carry a sensing radius [length] and a speed bound [length/s] in their params: scaled with
     the scenario (sensing 6 radii stays 6 radii), the run is the same motion × scale — over the first 40 steps, before
-    the chaotic closed loop's round-off grows (tests/test_formulation.py) — and the same ζ."""
+    the chaotic closed loop's round-off grows (tests/test_formulation.py) — and the same ζ. Among walls without the
+    route: scikit-fmm's second-order fast marching falls back to first order where a discriminant is zero up to
+    round-off, so a routed goal differs between scales by up to ≈ 10⁻³ of its distance (gap, instance 106, × 1.625)."""
     sc = builtin(name, None, seed)
     small = sc.scaled(scale)
     assert small.params["sensing_radius"] == pytest.approx(6.0 * scale)
     assert small.params["u_max"] == pytest.approx(8.0 * scale)
-    a, b = _motion(sc, method, 40), _motion(small, method, 40)
+    over = {"route": "none"} if sc.obstacles_x is not None and len(sc.obstacles_x) else {}
+    a, b = _motion(sc, method, 40, **over), _motion(small, method, 40, **over)
     np.testing.assert_allclose(b.x, scale * a.x, rtol=0, atol=1e-6 * scale * np.abs(a.x).max())
     np.testing.assert_allclose(b.zeta, a.zeta, atol=1e-6)
 
