@@ -326,6 +326,8 @@ def roundabout_build(p: Params, method: str, obs):
         zeta = wmax * gate
     else:
         zeta = np.zeros(n)
+    if d == 3:  # the resolution only for an agent that makes no progress
+        zeta = zeta * broadcast_waiting(p, obs)
     wsum = w.sum(axis=1)
     centroid = np.where((wsum > 0)[:, None],
                         np.einsum("nk,nkd->nd", w, obs.other_x) / np.where(wsum > 0, wsum, 1.0)[:, None], obs.x)

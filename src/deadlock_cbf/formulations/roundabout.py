@@ -58,6 +58,10 @@ the evidence):
   agents already at a crowded goal stop circulating;
 * ``deadlock-resolution`` (always on, no risk switch): ζ_i = max_j w_j · gate, the analogue of the ψ(h) that weights
   Reis's auxiliary CBF;  ``clf-cbf``: ζ = 0;
+* only where it waits (3D): both ζ_i times the agent's own broadcast waiting_i (give way, above) — in 3D two agents
+  that meet at speed pass each other under the CBFs alone (a circle of ways round); the rotation opened during such
+  a pass drove agents off their goals (the 3D crowd up to 1.4× plain CLF-CBF's time); an agent that slows below
+  its pace, as in a swap's jam, waits and turns its goal;
 * no auxiliary D-CBF: the common turning sense clears pairwise and multi-neighbour wedges alike (mechanism 2);
 * ``clf_mode: track`` (optional): the CLF row leaves the QP and its own optimum z* = argmin ½zᵀHz + fᵀz s.t. the
   CLF row alone (closed form) becomes a nominal command that the cost tracks, ‖u − u*‖² + q r²(ω − ω*)²: the
@@ -264,6 +268,8 @@ def rows(g, obs, i, qp):
         zeta = wmax * gate
     else:
         zeta = 0.0
+    if d == 3:  # 3D: the resolution only for an agent that makes no progress (its broadcast waiting_i)
+        zeta *= _waiting(g, obs, i)
     for c in range(d):
         ctr[c] = centroid[c] / wsum if wsum > 0 else xi[c]
     if d == 2:  # a signed angle: σθ ∈ [0, θ_cap] with the sense σ_i
@@ -326,14 +332,20 @@ def rows(g, obs, i, qp):
 kernel.register(RoundaboutGains, rows, risk)
 
 
+@njit(cache=True, inline="always")
+def _waiting(g, obs, i):
+    """waiting_i of agent i from its own observation (module ``give_way``): progress read against its pace ρ_i in
+    the open, against the stall speed (ρ_i = r_i) where it is confined."""
+    xi, goal, ri = obs.x[i], obs.goal[i], obs.radius[i]
+    pace = ri if confined(obs, i) else _pace(xi, goal, ri, g.wait_pace, g.u_max, g.gamma)
+    return _waits(xi, goal, obs.u_last[i], ri, pace, g.gamma, g.wait_gate, g.stall_speed)
+
+
 @njit(cache=True)
 def _waiting_all(g, obs, out):
-    """waiting_i of every agent from its own observation (module ``give_way``): progress read against its pace ρ_i
-    in the open, against the stall speed (ρ_i = r_i) where it is confined."""
+    """waiting_i (:func:`_waiting`) of every agent."""
     for i in range(obs.x.shape[0]):
-        xi, goal, ri = obs.x[i], obs.goal[i], obs.radius[i]
-        pace = ri if confined(obs, i) else _pace(xi, goal, ri, g.wait_pace, g.u_max, g.gamma)
-        out[i] = _waits(xi, goal, obs.u_last[i], ri, pace, g.gamma, g.wait_gate, g.stall_speed)
+        out[i] = _waiting(g, obs, i)
 
 
 def waiting(g: RoundaboutGains, obs: kernel.ObsArrays) -> Array:
