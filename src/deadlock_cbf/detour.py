@@ -150,11 +150,11 @@ def step(clock: Array, detours: tuple[Detour | None, ...], obs: ObservationBatch
     if not detours and not due.any():  # the common step: nothing to plan, no detour to end (O(N) array work only)
         return clock, ()
     out: list[Detour | None] = list(detours) if detours else [None] * len(clock)
-    for k in range(len(out)):
-        held = out[k]
-        if due[k] or (held is not None and left(obs, k, held)):
-            out[k] = plan(obs, k, goals[k], *map_of(k), gamma, stall_speed)
-    for i in [i for i, router in enumerate(out) if router is not None]:
+    replan = set(np.flatnonzero(due).tolist())  # the due agents and those whose plan's premise is gone
+    replan.update(k for k, held in enumerate(out) if held is not None and left(obs, k, held))
+    for k in sorted(replan):
+        out[k] = plan(obs, k, goals[k], *map_of(k), gamma, stall_speed)
+    for i in [i for i, d in enumerate(out) if d is not None]:
         if np.linalg.norm(obs.x[i] - goals[i]) < obs.radius[i]:
             out[i] = None
     return clock, tuple(out) if any(r is not None for r in out) else ()

@@ -114,9 +114,8 @@ def scaled_params(params: Mapping[str, Any], factor: float, formulation: str) ->
 
 
 _POSITIVE = ("gamma", "alpha", "beta", "p", "q", "psi_width", "steepness", "theta_max", "theta_queue", "omega_max",
-             "k_theta",
-             "kappa_theta", "risk_tau", "goal_gate", "wait_gate", "escape_angle", "stall_speed", "activation_range",
-             "speed_factor", "alpha_robot")
+             "k_theta", "kappa_theta", "risk_tau", "goal_gate", "wait_gate", "escape_angle", "stall_speed",
+             "activation_range", "speed_factor", "alpha_robot")
 _NONNEGATIVE = ("epsilon", "phi", "margin", "wait_pace", "detour_after")
 _UNIT_INTERVAL = ("psi_min", "zeta_min")
 _RESPONSIBILITIES = ("equal", "risk")

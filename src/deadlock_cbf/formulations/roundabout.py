@@ -253,7 +253,8 @@ def rows(g, obs, i, qp):
         y = (own_wait * w_yield) ** YIELD
         for c in range(d):
             gi[c] += y * (xi[c] + ROOM * ri * yv[c] / np.sqrt(yn) - gi[c])
-    if d == 2 and g.method > 0 and w_obstacles > 0.0:  # keep right of oncoming agents where confined (not clf-cbf)
+    conf = w_obstacles > 0.0 and confined(obs, i)  # an obstacle at rest within CONFINED radii (module ``sense``)
+    if d == 2 and g.method > 0 and conf:  # keep right of oncoming agents where confined (not clf-cbf)
         keep_right(g, obs, i, hs, gi)
     dist2 = goal_clf(xi, gi)
     speed = 0.0
@@ -269,7 +270,7 @@ def rows(g, obs, i, qp):
     else:
         zeta = 0.0
     if d == 3:  # 3D: the resolution only for an agent that makes no progress (its broadcast waiting_i)
-        zeta *= _waiting(g, obs, i)
+        zeta *= _waiting(g, obs, i, conf)
     for c in range(d):
         ctr[c] = centroid[c] / wsum if wsum > 0 else xi[c]
     if d == 2:  # a signed angle: σθ ∈ [0, θ_cap] with the sense σ_i
@@ -278,7 +279,7 @@ def rows(g, obs, i, qp):
         sense = turning_sense(obs, i, away, theta, lead)
         # in a passage a moving agent turns its goal at most θ_q unless an agent ahead comes towards it (o_i → 1)
         bound = g.theta_max
-        if g.theta_queue < g.theta_max and confined(obs, i):
+        if g.theta_queue < g.theta_max and conf:
             bound = g.theta_queue + (g.theta_max - g.theta_queue) * approaching(g, obs, i, hs)
     else:  # 3D: the common sense about the axis n_i
         theta = min(max(rotation_angle(obs.Q[i]), 0.0), g.escape_angle)
@@ -333,11 +334,11 @@ kernel.register(RoundaboutGains, rows, risk)
 
 
 @njit(cache=True, inline="always")
-def _waiting(g, obs, i):
+def _waiting(g, obs, i, conf):
     """waiting_i of agent i from its own observation (module ``give_way``): progress read against its pace ρ_i in
-    the open, against the stall speed (ρ_i = r_i) where it is confined."""
+    the open, against the stall speed (ρ_i = r_i) where it is confined (``conf``: :func:`sense.confined`)."""
     xi, goal, ri = obs.x[i], obs.goal[i], obs.radius[i]
-    pace = ri if confined(obs, i) else _pace(xi, goal, ri, g.wait_pace, g.u_max, g.gamma)
+    pace = ri if conf else _pace(xi, goal, ri, g.wait_pace, g.u_max, g.gamma)
     return _waits(xi, goal, obs.u_last[i], ri, pace, g.gamma, g.wait_gate, g.stall_speed)
 
 
@@ -345,7 +346,7 @@ def _waiting(g, obs, i):
 def _waiting_all(g, obs, out):
     """waiting_i (:func:`_waiting`) of every agent."""
     for i in range(obs.x.shape[0]):
-        out[i] = _waiting(g, obs, i)
+        out[i] = _waiting(g, obs, i, confined(obs, i))
 
 
 def waiting(g: RoundaboutGains, obs: kernel.ObsArrays) -> Array:
@@ -395,8 +396,8 @@ def _broadcast(p: Params, previous: Array, u: Array, dt: float) -> Array:
 
 FORMULATION = Formulation(
     name="roundabout",
-    parameters=("theta_max", "theta_queue", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate", "wait_gate",
-                "wait_pace", "activation_range", "speed_factor", "escape_angle", "stall_speed", "clf_mode",
+    parameters=("theta_max", "theta_queue", "omega_max", "k_theta", "kappa_theta", "risk_tau", "goal_gate",
+                "wait_gate", "wait_pace", "activation_range", "speed_factor", "escape_angle", "stall_speed", "clf_mode",
                 "alpha_robot", "detour_after"),
     gains=_gains, n_extra=N_EXTRA, next_rotation=_next_rotation, broadcast_velocity=_broadcast,
     initial_angle=lambda p: 0.0, scalar_rate=True, soft_fallback=True, waiting=waiting,

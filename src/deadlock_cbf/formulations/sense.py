@@ -207,10 +207,8 @@ def approaching(g, obs, i, hs):
 
 @njit(cache=True, inline="always")
 def keep_right(g, obs, i, hs, gi):
-    """Turn agent i's steered goal gi (2,) clockwise about x_i by φ_i (module docstring), in place, where it is
-    confined; hs (K,): h_ij of every sensed other."""
-    if not confined(obs, i):
-        return
+    """Turn agent i's steered goal gi (2,) clockwise about x_i by φ_i (module docstring), in place — for an agent
+    that is confined (:func:`confined`, the caller's test); hs (K,): h_ij of every sensed other."""
     oncoming = _coming(g, obs, i, hs, False)
     if oncoming > 0.0:
         c, s = np.cos(KEEP_RIGHT * oncoming), np.sin(KEEP_RIGHT * oncoming)
