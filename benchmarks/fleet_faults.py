@@ -3,7 +3,8 @@
     python benchmarks/fleet_faults.py [--trials 3] [--out docs/evidence/fleet_faults.md]
 
 Per fault (none, 20 % loss, 100 ms delay — both on the poses fleet-sim publishes and on the broadcasts each robot
-receives —, 1 cm pose noise, one robot killed at 5 s) and seeded trial: collisions, the smallest gap between
+receives —, 1 cm pose noise, one robot killed at 5 s, every robot's process skipping half its control cycles) and
+seeded trial: collisions, the smallest gap between
 robot bodies and between controlled discs, robots home and the slowest arrival, late cycles; the same scenario in
 the simulator (`simulate`) beside it.
 """
@@ -24,7 +25,8 @@ from deadlock_cbf.runtime.launch import free_port, launch
 from deadlock_cbf.runtime.node import controller_of
 
 FAULTS = {"none": {}, "message loss 20 %": {"loss": 0.2}, "message delay 100 ms": {"delay_s": 0.1},
-          "pose noise 1 cm": {"pose_noise": 0.01}, "one robot killed at 5 s": {"die": {"r1": 5.0}}}
+          "pose noise 1 cm": {"pose_noise": 0.01}, "one robot killed at 5 s": {"die": {"r1": 5.0}},
+          "every process skips half its cycles": {"stall": 0.5}}
 EXAMPLE = Path(__file__).parents[1] / "examples" / "fleet.yaml"
 
 

@@ -1,5 +1,5 @@
-"""The per-robot runtime: wire formats against ROS 2's published values, fleet files, the neighbour table's dropout
-policy, the rate limiter, in-process fleets reproducing simulate(), and Zenoh on 127.0.0.1."""
+"""The per-robot runtime: wire formats against ROS 2's published values, fleet files, the rate limiter, in-process
+fleets reproducing simulate(), and Zenoh on 127.0.0.1 (the dropout policy: test_dropouts.py)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from deadlock_cbf import ScenarioError, simulate  # noqa: E402
 from deadlock_cbf.agent import Broadcast  # noqa: E402
 from deadlock_cbf.runtime import wire  # noqa: E402
 from deadlock_cbf.runtime.fleet import fleet_from_mapping  # noqa: E402
-from deadlock_cbf.runtime.node import NeighbourTable, Rate, controller_of  # noqa: E402
+from deadlock_cbf.runtime.node import Rate, controller_of  # noqa: E402
 from deadlock_cbf.runtime.sim import run_local  # noqa: E402
 
 # Type hashes as ROS 2 Jazzy prints them (`ros2 topic info --verbose`, rosidl-generated sources)
@@ -98,6 +98,9 @@ def test_attachment_is_rmw_zenohs_33_bytes():
     (lambda d: d["fleet"].update(transport={"cmd_vel": "Odometry"}), "cmd_vel"),
     (lambda d: d["fleet"].update(sim={"die": {"zed": 3.0}}), "unknown key"),
     (lambda d: d["fleet"].update(method="magic"), "fleet.method"),
+    (lambda d: d["fleet"].update(sim={"command_timeout_s": 0.3}), "exceeds stale_after / rate_hz = 0.25 s"),
+    (lambda d: d["fleet"].update(stale_after=2, sim={"command_timeout_s": 0.25}), "raise fleet.stale_after"),
+    (lambda d: d["fleet"].update(sim={"stall": 1.0}), "fleet.sim.stall"),
     (lambda d: d.update(dt=0.1), "differs from 1 / fleet.rate_hz"),
     (lambda d: d.pop("fleet"), "fleet:"),
     (lambda d: [a.update(start=[*a["start"], 0.0], goal=[*a["goal"], 1.0]) for a in d["agents"]], "planar"),
@@ -107,34 +110,6 @@ def test_bad_fleet_files(change, words):
     change(doc)
     with pytest.raises(ScenarioError, match=words.replace("[", r"\[").replace("]", r"\]")):
         fleet_from_mapping(doc)
-
-
-def test_neighbour_table_dropout_policy():
-    """Heard within stale_after cycles: a neighbour (moved on to now by its velocity, within limits); silent for
-    longer or departed: a static obstacle at its last position; silent beyond forget_after: gone."""
-    table = NeighbourTable(stale_after=2, forget_after=4)
-    b = Broadcast(x=np.array([1.0, 2.0]), u=np.array([0.5, -1.0]), risk=0.1, radius=0.3)
-    table.update([("n1", 10.0, b)], [])
-    live, silent = table.split(10.02, period=0.05)
-    assert len(live) == 1 and not silent
-    np.testing.assert_allclose(live[0].x, [1.01, 1.98])
-    live, _ = table.split(11.0, period=0.05)
-    np.testing.assert_allclose(live[0].x, [1.05, 1.9])  # at most the staleness window (2 periods) ahead
-    live, _ = table.split(9.0, period=0.05)
-    np.testing.assert_allclose(live[0].x, [0.975, 2.05])  # and back by at most one period
-    table.update([("n1", 9.0, b._replace(x=np.array([9.0, 9.0])))], [])  # an older message arriving late: ignored
-    np.testing.assert_allclose(table.heard["n1"].msg.x, [1.0, 2.0])
-    for _ in range(2):
-        table.update([], [])
-    live, silent = table.split(10.2, 0.05)
-    assert not live and len(silent) == 1
-    np.testing.assert_array_equal(silent[0].x, [1.0, 2.0])  # where it was last heard
-    table.update([], [])
-    table.update([], [])
-    assert table.split(10.3, 0.05) == ([], [])  # forgotten
-    table.update([("n2", 1.0, b)], [])
-    table.update([], ["n2"])
-    assert table.split(1.0, 0.05)[0] == [] and len(table.split(1.0, 0.05)[1]) == 1  # departed: an obstacle
 
 
 def test_rate_counts_late_cycles_without_catching_up():
@@ -270,7 +245,8 @@ def test_ros2_mode_publishes_rmw_zenoh_keys_and_attachments():
 
 
 FLEET_FAULTS = {"none": {}, "loss 20 %": {"loss": 0.2}, "delay 100 ms": {"delay_s": 0.1},
-                "pose noise 1 cm": {"pose_noise": 0.01}, "r1 killed at 5 s": {"die": {"r1": 5.0}}}
+                "pose noise 1 cm": {"pose_noise": 0.01}, "r1 killed at 5 s": {"die": {"r1": 5.0}},
+                "half the cycles skipped": {"stall": 0.5}}
 
 
 @pytest.mark.parametrize("fault", sorted(FLEET_FAULTS))

@@ -15,11 +15,16 @@ a ``fleet:`` section — so ``deadlock-cbf run fleet.yaml --method adaptive`` si
     fleet:
       method: adaptive
       rate_hz: 20               # control rate (the scenario's dt is 1 / rate_hz)
-      stale_after: 5            # cycles: a silent neighbour becomes a static obstacle at its last position
+      stale_after: 5            # cycles: a silent neighbour becomes a static obstacle (node.NeighbourTable)
       forget_after: 100         # cycles: then it is forgotten
       duration_s: 30            # how long a fleet runs unless every robot arrives first
       transport: {hub: "tcp/127.0.0.1:7450", ros2_domain: null, cmd_vel: Twist}
-      sim: {pose_noise: 0.0, delay_s: 0.0, loss: 0.0, die: {r1: 8.0}, rate_hz: 100}
+      sim: {pose_noise: 0.0, delay_s: 0.0, loss: 0.0, die: {r1: 8.0}, stall: 0.0, rate_hz: 100}
+
+The dropout policy needs every robot to stop within ``stale_after`` periods of its last command (a motor driver's
+command watchdog, e.g. ``diff_drive_controller``'s ``cmd_vel_timeout``): a neighbour silent for that long is taken
+for one that has stopped.  ``fleet-sim``'s robots stop after ``sim.command_timeout_s`` (default and largest
+``stale_after / rate_hz``).
 
 Transport (:mod:`deadlock_cbf.runtime.zenoh_backend`): Zenoh peers with multicast scouting off; the simulator (or
 a Zenoh router such as ROS 2's ``rmw_zenohd``) listens on ``hub``, every robot process connects to it and listens
@@ -43,7 +48,7 @@ __all__ = ["Fleet", "SimFaults", "Transport", "fleet_from_mapping", "load_fleet"
 
 _FLEET_KEYS = {"method", "rate_hz", "stale_after", "forget_after", "duration_s", "transport", "sim"}
 _TRANSPORT_KEYS = {"hub", "listen", "multicast", "ros2_domain", "cmd_vel", "lease_ms"}
-_SIM_KEYS = {"pose_noise", "delay_s", "loss", "die", "rate_hz", "seed"}
+_SIM_KEYS = {"pose_noise", "delay_s", "loss", "die", "stall", "command_timeout_s", "rate_hz", "seed"}
 CMD_TYPES = ("Twist", "TwistStamped")
 
 
@@ -61,12 +66,15 @@ class Transport:
 
 @dataclass(frozen=True)
 class SimFaults:
-    """What ``fleet-sim`` does to the robots it simulates."""
+    """The faults a simulated fleet goes through (``fleet-sim``'s robots and the robots' processes)."""
 
     pose_noise: float = 0.0  #: bound of the uniform error on each published position [m]
     delay_s: float = 0.0  #: delay of each published pose [s]
     loss: float = 0.0  #: probability that a published pose is lost
     die: Mapping[str, float] = field(default_factory=dict)  #: robot name -> time [s] it dies (stops, goes silent)
+    #: probability that a robot's process skips a control cycle (starved of CPU; its robot holds its last command)
+    stall: float = 0.0
+    command_timeout_s: float = 0.25  #: a robot with no command for this long stops (its driver's watchdog) [s]
     rate_hz: float = 100.0  #: integration and pose publication rate
     seed: int = 0
 
@@ -163,16 +171,24 @@ def fleet_from_mapping(data: Any, source: str = "fleet") -> Fleet:
                           cmd_vel=t.get("cmd_vel", "Twist"),
                           lease_ms=_number(f"{source}: fleet.transport.lease_ms", t.get("lease_ms", 1000), 100,
                                            60_000, integer=True))
+    stale = _number(f"{source}: fleet.stale_after", f.get("stale_after", 5), 1, 10_000, integer=True)
+    forget = _number(f"{source}: fleet.forget_after", f.get("forget_after", 100), stale, 1_000_000, integer=True)
     s = _section(f"{source}: fleet.sim", f.get("sim"), _SIM_KEYS)
     die = _section(f"{source}: fleet.sim.die", s.get("die"), set(names))
+    window = stale / rate  # a robot silent for this long is taken for a stopped one: its watchdog must stop it
+    timeout = s.get("command_timeout_s", window)
+    if isinstance(timeout, (int, float)) and not isinstance(timeout, bool) and timeout > window + 1e-12:
+        raise ScenarioError(f"{source}: fleet.sim.command_timeout_s = {timeout:g} s exceeds stale_after / rate_hz = "
+                            f"{window:g} s: its robots would keep moving after their neighbours take them for "
+                            f"stopped ones; lower it or raise fleet.stale_after")
     sim = SimFaults(pose_noise=float(_number(f"{source}: fleet.sim.pose_noise", s.get("pose_noise", 0.0), 0.0)),
                     delay_s=float(_number(f"{source}: fleet.sim.delay_s", s.get("delay_s", 0.0), 0.0, 10.0)),
                     loss=float(_number(f"{source}: fleet.sim.loss", s.get("loss", 0.0), 0.0, 0.99)),
                     die={n: float(_number(f"{source}: fleet.sim.die.{n}", v, 0.0)) for n, v in die.items()},
+                    stall=float(_number(f"{source}: fleet.sim.stall", s.get("stall", 0.0), 0.0, 0.99)),
+                    command_timeout_s=float(_number(f"{source}: fleet.sim.command_timeout_s", timeout, 1e-3, window)),
                     rate_hz=float(_number(f"{source}: fleet.sim.rate_hz", s.get("rate_hz", 100.0), rate, 10_000.0)),
                     seed=_number(f"{source}: fleet.sim.seed", s.get("seed", 0), 0, 2**32 - 1, integer=True))
-    stale = _number(f"{source}: fleet.stale_after", f.get("stale_after", 5), 1, 10_000, integer=True)
-    forget = _number(f"{source}: fleet.forget_after", f.get("forget_after", 100), stale, 1_000_000, integer=True)
     return Fleet(scenario=scenario, names=names, method=method, rate_hz=rate, stale_after=stale, forget_after=forget,
                  duration_s=float(_number(f"{source}: fleet.duration_s", f.get("duration_s", 60.0), 0.1, 86_400.0)),
                  transport=transport, sim=sim, source=source)

@@ -14,8 +14,10 @@ unchanged — with what a process on a robot needs:
   below a period;
 * a :class:`NeighbourTable` with the dropout policy: a neighbour heard within ``stale_after`` cycles is a
   cooperating neighbour (its broadcast velocity, risk, "pressed" flag); one silent for longer, or whose liveliness
-  token went (its process died), is a **static obstacle at its last position** with its radius — it may have
-  stopped anywhere — until it has been silent for ``forget_after`` cycles, then it is forgotten;
+  token went (its process died), has stopped — every robot's command watchdog stops it within ``stale_after``
+  periods of its last command (:mod:`.fleet`) — somewhere on its way at its broadcast velocity ū since its last
+  broadcast: it is a **static obstacle covering that way**, the disc centred at x + (w/2)·ū of radius r + (w/2)·‖ū‖
+  with w = ``stale_after`` periods, until it has been silent for ``forget_after`` cycles, then it is forgotten;
 * a :class:`Rate` limiter that paces the cycles at the fleet's rate and counts the late ones (a late cycle starts
   the next one at once: no burst of catch-up cycles).
 
@@ -116,15 +118,18 @@ class NeighbourTable:
 
     def split(self, t: float, period: float) -> tuple[list[Broadcast], list[Broadcast]]:
         """(cooperating neighbours with their positions moved on to time ``t`` [s] by their velocity — back by at
-        most one ``period``, on by at most the staleness window —, silent or departed ones at their last position:
-        static obstacles)."""
+        most one ``period``, on by at most the staleness window w —, silent or departed ones as static discs
+        covering their way at their velocity over w (module docstring), zero velocity)."""
         live, silent = [], []
+        w = self.stale_after * period
         for h in self.heard.values():
+            x, u = np.asarray(h.msg.x), np.asarray(h.msg.u)
             if h.age <= self.stale_after and not h.departed:
-                lead = min(max(t - h.stamp, -period), self.stale_after * period)
-                live.append(h.msg._replace(x=np.asarray(h.msg.x) + lead * np.asarray(h.msg.u)))
+                lead = min(max(t - h.stamp, -period), w)
+                live.append(h.msg._replace(x=x + lead * u))
             else:
-                silent.append(h.msg)
+                silent.append(h.msg._replace(x=x + 0.5 * w * u, u=np.zeros_like(u),
+                                             radius=h.msg.radius + 0.5 * w * float(np.linalg.norm(u))))
         return live, silent
 
 
@@ -135,6 +140,7 @@ class NodeReport:
     name: str
     cycles: int = 0
     late: int = 0  #: cycles that overran the period
+    stalled: int = 0  #: cycles skipped by the ``sim.stall`` fault
     no_pose: int = 0  #: cycles without an own pose yet (zero command sent)
     reached_s: float | None = None  #: time of arrival [s since start]
     compute_ms: list[float] = field(default_factory=list)  #: controller time per cycle [ms]
@@ -144,7 +150,8 @@ class NodeReport:
 
     def summary(self) -> dict[str, object]:
         c = np.asarray(self.compute_ms) if self.compute_ms else np.zeros(1)
-        return {"robot": self.name, "cycles": self.cycles, "late_cycles": self.late, "no_pose_cycles": self.no_pose,
+        return {"robot": self.name, "cycles": self.cycles, "late_cycles": self.late, "stalled_cycles": self.stalled,
+                "no_pose_cycles": self.no_pose,
                 "reached_s": self.reached_s, "fallbacks": self.fallbacks,
                 "compute_ms_median": float(np.median(c)), "compute_ms_p99": float(np.percentile(c, 99)),
                 "compute_ms_max": float(c.max()), **_percentiles("latency_ms", self.latency_ms)}
@@ -176,6 +183,12 @@ class RobotNode:
         self.table = NeighbourTable(fleet.stale_after, fleet.forget_after)
         self.report = NodeReport(name)
         self.tolerance = float(sc.tolerance)
+        self._stalls = np.random.default_rng([fleet.sim.seed, i, 1])  # the stall fault's draws (reproducible)
+
+    def stalled(self) -> bool:
+        """Whether this cycle is skipped by the fleet file's ``sim.stall`` fault (a process starved of CPU: no
+        cycle, nothing sent; its robot holds its last command until its watchdog stops it)."""
+        return self.fleet.sim.stall > 0 and bool(self._stalls.uniform() < self.fleet.sim.stall)
 
     def warm_up(self) -> None:
         """Compile (or load) the controller's kernels with one throwaway command from the start, so that the first
@@ -275,6 +288,10 @@ class RobotNode:
         for _ in range(max_cycles):
             if clock() >= end or stop():
                 break
+            if self.stalled():
+                self.report.stalled += 1
+                rate.sleep()
+                continue
             stamp = wall()
             arrived = self.report.reached_s is not None
             self.cycle(stamp)

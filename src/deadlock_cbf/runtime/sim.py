@@ -6,8 +6,9 @@ and produces the poses it publishes — with the fleet file's faults: a uniform 
 ``pose_noise`` [m], a delay of ``delay_s``, a loss probability (the same delay and loss apply to the broadcasts
 every robot receives: :class:`Impaired`), and robots that die at a given time (they stop,
 their commands are ignored, nothing more is published for them; the transport also ends their liveliness).  A robot
-with no command for ``command_timeout_s`` stops (as a motor driver's watchdog does).  It records the true
-trajectory and reports collisions, the smallest separation and arrivals.
+with no command for ``sim.command_timeout_s`` stops (as a motor driver's watchdog does).  (The ``stall`` fault —
+processes skipping control cycles — is drawn by each :class:`~deadlock_cbf.runtime.node.RobotNode`.)  It records
+the true trajectory and reports collisions, the smallest separation and arrivals.
 
 :class:`LocalBus` / :class:`LocalBackend`: the :class:`~deadlock_cbf.runtime.node.Backend` of nodes running in the
 same process as the simulated robots (no middleware; deterministic) — tests drive whole fleets with it.
@@ -56,7 +57,7 @@ class FleetReport:
 class SimulatedRobots:
     """Every robot of ``fleet`` (lengths in metres here), stepped by :meth:`advance`."""
 
-    def __init__(self, fleet: Fleet, command_timeout_s: float = 0.5) -> None:
+    def __init__(self, fleet: Fleet) -> None:
         sc = fleet.scenario
         self.fleet, self.names, self.unit = fleet, fleet.names, sc.length_unit
         n = len(self.names)
@@ -70,7 +71,7 @@ class SimulatedRobots:
         self.tolerance = float(sc.tolerance) * self.unit
         self.cmd = np.zeros((n, 3))  # (linear_x, linear_y, angular_z) last received
         self.cmd_t = np.full(n, -math.inf)
-        self.timeout = command_timeout_s
+        self.timeout = fleet.sim.command_timeout_s
         self.alive = np.ones(n, dtype=bool)
         self.rng = np.random.default_rng(fleet.sim.seed)
         self.queue: deque[tuple[float, int, Pose]] = deque()  # poses on their way (delay)
@@ -110,6 +111,13 @@ class SimulatedRobots:
             if name not in self.report.reached_s and np.linalg.norm(point[i] - self.goals[i]) <= self.tolerance:
                 self.report.reached_s[name] = t
         self.report.all_home = self.all_home()
+
+    def run_for(self, elapsed: float, h: float) -> None:
+        """Integrate ``elapsed`` [s] in equal steps of at most ``h`` [s] (a real-time loop that ran late: the
+        robots moved all that time)."""
+        k = max(1, math.ceil(elapsed / h - 1e-9))
+        for _ in range(k):
+            self.advance(elapsed / k)
 
     def points(self) -> Array:
         """The controlled points [m] (N, 2): body centres, or l ahead of them (unicycles)."""
@@ -251,7 +259,7 @@ def run_local(fleet: Fleet, duration_s: float | None = None, record: list[Array]
         if record is not None and j % sub == 0:
             record.append(robots.points())
         for node, off in zip(nodes, offset):
-            if (j - off) % sub == 0 and node.name in bus.backends:
+            if (j - off) % sub == 0 and node.name in bus.backends and not node.stalled():
                 robots.command(node.name, node.cycle(j * h))
         bus.flush()
         robots.advance(h)

@@ -254,9 +254,10 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
 
     rate = Rate(fleet.sim.rate_hz)
     wall0, epoch0 = time.monotonic(), time.time()
+    last = wall0
     truth()
     for _ in range(int(fleet.duration_s * fleet.sim.rate_hz) + 1):
-        if stop.is_set() or robots.all_home():
+        if stop.is_set() or robots.all_home() or robots.report.t >= fleet.duration_s:
             break
         for n, sub in cmd_subs.items():
             for _ in range(64):
@@ -264,7 +265,9 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
                 if sample is None:
                     break
                 robots.command(n, decode_twist(sample.payload.to_bytes(), stamped))
-        robots.advance(dt)
+        now = time.monotonic()
+        robots.run_for(now - last, dt)  # the time that passed: a late cycle does not slow the robots down
+        last = now
         truth()
         for n, pose in robots.publish():
             age = robots.report.t - pose.t  # > 0 for a delayed pose: it keeps the stamp of when it was taken
