@@ -20,7 +20,7 @@ fleet:
   method: adaptive
   rate_hz: 20
   stale_after: 5
-  forget_after: 100
+  forget_after: null        # never forget a silent robot (it may still be there)
   duration_s: 40
   transport: {hub: "tcp/127.0.0.1:7450", cmd_vel: Twist}
   sim: {rate_hz: 100, pose_noise: 0.0, delay_s: 0.0, loss: 0.0}

@@ -32,8 +32,8 @@ def _circle(n: int, seconds: float) -> dict:
 
 def test_neighbour_table_dropout_policy():
     """Heard within stale_after cycles: a neighbour (moved on to now by its velocity, within limits); silent for
-    longer or departed: a static disc over its way at its velocity for the staleness window; silent beyond
-    forget_after: gone."""
+    longer or departed: a static disc over its way at its velocity, from a period back to the staleness window on;
+    silent beyond forget_after, where set: gone; by default: never forgotten."""
     table = NeighbourTable(stale_after=2, forget_after=4)
     b = Broadcast(x=np.array([1.0, 2.0]), u=np.array([0.6, -0.8]), risk=0.1, radius=0.3)
     table.update([("n1", 10.0, b)], [])
@@ -50,23 +50,29 @@ def test_neighbour_table_dropout_policy():
         table.update([], [])
     live, silent = table.split(10.2, 0.05)
     assert not live and len(silent) == 1
-    np.testing.assert_allclose(silent[0].x, [1.03, 1.96])  # the middle of its way over 2 periods at ū
-    assert silent[0].radius == pytest.approx(0.3 + 0.05) and not np.any(silent[0].u)
+    np.testing.assert_allclose(silent[0].x, [1.015, 1.98])  # the middle of its way, −1 to +2 periods at ū
+    assert silent[0].radius == pytest.approx(0.3 + 0.075) and not np.any(silent[0].u)
     table.update([], [])
     table.update([], [])
     assert table.split(10.3, 0.05) == ([], [])  # forgotten
     table.update([("n2", 1.0, b)], [])
     table.update([], ["n2"])
     assert table.split(1.0, 0.05)[0] == [] and len(table.split(1.0, 0.05)[1]) == 1  # departed: an obstacle
+    keep = NeighbourTable(stale_after=2)
+    keep.update([("n1", 0.0, b)], ["n1"])
+    for _ in range(10_000):
+        keep.update([], [])
+    assert len(keep.split(500.0, 0.05)[1]) == 1  # the default: a silent robot may still be there
 
 
 @settings(max_examples=200, deadline=None)
 @given(x=st.tuples(*[st.floats(-50, 50)] * 2), u=st.tuples(*[st.floats(-3, 3)] * 2), r=st.floats(0.05, 5),
        stale=st.integers(1, 20), period=st.floats(0.005, 0.5), frac=st.floats(0, 1))
 def test_a_silent_neighbour_is_covered_wherever_its_watchdog_can_stop_it(x, u, r, stale, period, frac):
-    """A neighbour goes silent and keeps its broadcast velocity until its watchdog stops it, at most stale_after
-    periods after its last broadcast: its disc at every such place is inside the static disc the table gives,
-    including where the last live prediction put it (no jump when it turns silent)."""
+    """A neighbour goes silent; it stopped somewhere on its way at its broadcast velocity, from one period before
+    its last broadcast's stamp (it died before it got there) to stale_after periods after it (its watchdog): its
+    disc at every such place is inside the static disc the table gives, including where the last live prediction
+    put it (no jump when it turns silent)."""
     table = NeighbourTable(stale_after=stale, forget_after=stale + 5)
     b = Broadcast(x=np.array(x), u=np.array(u), risk=0.0, radius=r)
     table.update([("n", 0.0, b)], [])
@@ -75,7 +81,7 @@ def test_a_silent_neighbour_is_covered_wherever_its_watchdog_can_stop_it(x, u, r
     for _ in range(stale + 1):
         table.update([], [])
     (disc,) = table.split(w, period)[1]
-    for at in (np.array(x) + frac * w * np.array(u), last_live):
+    for at in (np.array(x) + (frac * (w + period) - period) * np.array(u), last_live):
         assert np.linalg.norm(at - disc.x) + r <= disc.radius + 1e-9 * (1 + abs(disc.radius))
 
 
@@ -92,3 +98,26 @@ def test_a_fleet_whose_processes_skip_most_cycles_does_not_collide():
     assert report.collisions == 0 and report.min_separation > 0, report.summary()
     slow = dataclasses.replace(fleet, sim=dataclasses.replace(fleet.sim, command_timeout_s=0.5))
     assert run_local(slow).collisions > 0
+
+
+def test_a_robot_whose_own_pose_is_older_than_the_window_stops_and_stays_silent():
+    """Its pose source (or its own process) stalled: a pose older than stale_after periods is not acted on — a
+    zero command, no broadcast (its neighbours then take it for the stopped robot it is); a fresh pose, and it
+    drives and broadcasts again."""
+    from deadlock_cbf.runtime.node import RobotNode
+    from deadlock_cbf.runtime.sim import LocalBus
+    from deadlock_cbf.runtime.wire import Pose
+
+    doc = _circle(4, 10.0)
+    doc["fleet"]["stale_after"] = 3
+    fleet = fleet_from_mapping(doc)
+    bus = LocalBus(fleet.names)
+    node = RobotNode(fleet, "r0", bus.backend("r0"))
+    x, y = (float(v) * 0.1 for v in fleet.scenario.starts[0])
+    bus.deliver_poses([("r0", Pose(0.0, x, y, math.pi))])
+    window = 3 / 20
+    assert node.cycle(window - 1e-3) != (0.0, 0.0, 0.0) and len(bus.outbox) == 1
+    assert node.cycle(window + 1e-3) == (0.0, 0.0, 0.0) and len(bus.outbox) == 1  # nothing more broadcast
+    assert bus.commands["r0"] == (0.0, 0.0, 0.0) and node.report.stale_pose == 1
+    bus.deliver_poses([("r0", Pose(1.0, x, y, math.pi))])
+    assert node.cycle(1.01) != (0.0, 0.0, 0.0) and len(bus.outbox) == 2

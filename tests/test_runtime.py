@@ -101,6 +101,7 @@ def test_attachment_is_rmw_zenohs_33_bytes():
     (lambda d: d["fleet"].update(sim={"command_timeout_s": 0.3}), "exceeds stale_after / rate_hz = 0.25 s"),
     (lambda d: d["fleet"].update(stale_after=2, sim={"command_timeout_s": 0.25}), "raise fleet.stale_after"),
     (lambda d: d["fleet"].update(sim={"stall": 1.0}), "fleet.sim.stall"),
+    (lambda d: d["fleet"].update(sim={"delay_s": 0.25}), "too old to act on"),
     (lambda d: d.update(dt=0.1), "differs from 1 / fleet.rate_hz"),
     (lambda d: d.pop("fleet"), "fleet:"),
     (lambda d: [a.update(start=[*a["start"], 0.0], goal=[*a["goal"], 1.0]) for a in d["agents"]], "planar"),

@@ -91,11 +91,12 @@ class Logged:
     def departed(self) -> list[str]:
         return list(self.inner.departed())
 
-    def send(self, cmd: Twist, broadcast: Broadcast, t: float) -> None:
+    def send(self, cmd: Twist, broadcast: Broadcast | None, t: float) -> None:
         self.inner.send(cmd, broadcast, t)
         ctype = "geometry_msgs/msg/TwistStamped" if self.stamped else TWIST
         self.log.write(f"/{self.name}/cmd_vel", ctype, encode_twist(cmd, self.stamped, t))
-        self.log.write(f"/{self.name}/broadcast", BROADCAST_TYPE, encode_broadcast(broadcast, t))
+        if broadcast is not None:
+            self.log.write(f"/{self.name}/broadcast", BROADCAST_TYPE, encode_broadcast(broadcast, t))
 
     def close(self) -> None:
         try:

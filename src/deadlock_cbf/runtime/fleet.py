@@ -16,7 +16,7 @@ a ``fleet:`` section — so ``deadlock-cbf run fleet.yaml --method adaptive`` si
       method: adaptive
       rate_hz: 20               # control rate (the scenario's dt is 1 / rate_hz)
       stale_after: 5            # cycles: a silent neighbour becomes a static obstacle (node.NeighbourTable)
-      forget_after: 100         # cycles: then it is forgotten
+      forget_after: null        # cycles: then it is forgotten (null, the default: never — it may still be there)
       duration_s: 30            # how long a fleet runs unless every robot arrives first
       transport: {hub: "tcp/127.0.0.1:7450", ros2_domain: null, cmd_vel: Twist}
       sim: {pose_noise: 0.0, delay_s: 0.0, loss: 0.0, die: {r1: 8.0}, stall: 0.0, rate_hz: 100}
@@ -88,7 +88,7 @@ class Fleet:
     method: str = "adaptive"
     rate_hz: float = 20.0
     stale_after: int = 5
-    forget_after: int = 100
+    forget_after: int | None = None  #: None: a silent robot stays an obstacle until it is heard again
     duration_s: float = 60.0
     transport: Transport = field(default_factory=Transport)
     sim: SimFaults = field(default_factory=SimFaults)
@@ -172,7 +172,9 @@ def fleet_from_mapping(data: Any, source: str = "fleet") -> Fleet:
                           lease_ms=_number(f"{source}: fleet.transport.lease_ms", t.get("lease_ms", 1000), 100,
                                            60_000, integer=True))
     stale = _number(f"{source}: fleet.stale_after", f.get("stale_after", 5), 1, 10_000, integer=True)
-    forget = _number(f"{source}: fleet.forget_after", f.get("forget_after", 100), stale, 1_000_000, integer=True)
+    forget = f.get("forget_after")
+    if forget is not None:
+        forget = _number(f"{source}: fleet.forget_after", forget, stale, 1_000_000, integer=True)
     s = _section(f"{source}: fleet.sim", f.get("sim"), _SIM_KEYS)
     die = _section(f"{source}: fleet.sim.die", s.get("die"), set(names))
     window = stale / rate  # a robot silent for this long is taken for a stopped one: its watchdog must stop it
@@ -181,6 +183,11 @@ def fleet_from_mapping(data: Any, source: str = "fleet") -> Fleet:
         raise ScenarioError(f"{source}: fleet.sim.command_timeout_s = {timeout:g} s exceeds stale_after / rate_hz = "
                             f"{window:g} s: its robots would keep moving after their neighbours take them for "
                             f"stopped ones; lower it or raise fleet.stale_after")
+    delay = s.get("delay_s", 0.0)
+    if isinstance(delay, (int, float)) and not isinstance(delay, bool) and delay >= window:
+        raise ScenarioError(f"{source}: fleet.sim.delay_s = {delay:g} s is not below stale_after / rate_hz = "
+                            f"{window:g} s: every pose would arrive too old to act on; lower it or raise "
+                            f"fleet.stale_after")
     sim = SimFaults(pose_noise=float(_number(f"{source}: fleet.sim.pose_noise", s.get("pose_noise", 0.0), 0.0)),
                     delay_s=float(_number(f"{source}: fleet.sim.delay_s", s.get("delay_s", 0.0), 0.0, 10.0)),
                     loss=float(_number(f"{source}: fleet.sim.loss", s.get("loss", 0.0), 0.0, 0.99)),

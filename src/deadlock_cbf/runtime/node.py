@@ -15,9 +15,13 @@ unchanged — with what a process on a robot needs:
 * a :class:`NeighbourTable` with the dropout policy: a neighbour heard within ``stale_after`` cycles is a
   cooperating neighbour (its broadcast velocity, risk, "pressed" flag); one silent for longer, or whose liveliness
   token went (its process died), has stopped — every robot's command watchdog stops it within ``stale_after``
-  periods of its last command (:mod:`.fleet`) — somewhere on its way at its broadcast velocity ū since its last
-  broadcast: it is a **static obstacle covering that way**, the disc centred at x + (w/2)·ū of radius r + (w/2)·‖ū‖
-  with w = ``stale_after`` periods, until it has been silent for ``forget_after`` cycles, then it is forgotten;
+  periods of its last command (:mod:`.fleet`) — somewhere on its way at its broadcast velocity ū, from one period
+  before its last broadcast's stamp (it may have stopped before it got there) to w = ``stale_after`` periods after
+  it: it is a **static obstacle covering that way**, the disc centred at x + ((w − T)/2)·ū of radius
+  r + ((w + T)/2)·‖ū‖ (T the period), until it is heard again — or, with ``forget_after`` set, silent for that
+  many cycles (by default it is never forgotten: a robot that died is still where it stopped);
+* no motion on an old pose: with its own newest pose older than ``stale_after`` periods it sends a zero command
+  and no broadcast (its neighbours take it for stopped, and it is);
 * a :class:`Rate` limiter that paces the cycles at the fleet's rate and counts the late ones (a late cycle starts
   the next one at once: no burst of catch-up cycles).
 
@@ -60,8 +64,8 @@ class Backend(Protocol):
     def departed(self) -> list[str]:
         """Robots whose liveliness ended since the last call."""
 
-    def send(self, cmd: Twist, broadcast: Broadcast, t: float) -> None:
-        """Publish this cycle's command and broadcast (stamp ``t`` [s])."""
+    def send(self, cmd: Twist, broadcast: Broadcast | None, t: float) -> None:
+        """Publish this cycle's command and broadcast (stamp ``t`` [s]); ``None``: the command alone."""
 
     def close(self) -> None:
         """Release everything; never hangs."""
@@ -98,7 +102,7 @@ class _Heard:
 class NeighbourTable:
     """The neighbours a robot has heard, with the dropout policy of the module docstring."""
 
-    def __init__(self, stale_after: int, forget_after: int) -> None:
+    def __init__(self, stale_after: int, forget_after: int | None = None) -> None:
         self.stale_after, self.forget_after = stale_after, forget_after
         self.heard: dict[str, _Heard] = {}
 
@@ -114,12 +118,13 @@ class NeighbourTable:
         for name in departed:
             if name in self.heard:
                 self.heard[name].departed = True
-        self.heard = {n: h for n, h in self.heard.items() if h.age <= self.forget_after}
+        if self.forget_after is not None:
+            self.heard = {n: h for n, h in self.heard.items() if h.age <= self.forget_after}
 
     def split(self, t: float, period: float) -> tuple[list[Broadcast], list[Broadcast]]:
         """(cooperating neighbours with their positions moved on to time ``t`` [s] by their velocity — back by at
         most one ``period``, on by at most the staleness window w —, silent or departed ones as static discs
-        covering their way at their velocity over w (module docstring), zero velocity)."""
+        covering their way at their velocity from one period back to w on (module docstring), zero velocity)."""
         live, silent = [], []
         w = self.stale_after * period
         for h in self.heard.values():
@@ -128,8 +133,8 @@ class NeighbourTable:
                 lead = min(max(t - h.stamp, -period), w)
                 live.append(h.msg._replace(x=x + lead * u))
             else:
-                silent.append(h.msg._replace(x=x + 0.5 * w * u, u=np.zeros_like(u),
-                                             radius=h.msg.radius + 0.5 * w * float(np.linalg.norm(u))))
+                silent.append(h.msg._replace(x=x + 0.5 * (w - period) * u, u=np.zeros_like(u),
+                                             radius=h.msg.radius + 0.5 * (w + period) * float(np.linalg.norm(u))))
         return live, silent
 
 
@@ -142,6 +147,7 @@ class NodeReport:
     late: int = 0  #: cycles that overran the period
     stalled: int = 0  #: cycles skipped by the ``sim.stall`` fault
     no_pose: int = 0  #: cycles without an own pose yet (zero command sent)
+    stale_pose: int = 0  #: cycles whose newest own pose was older than the staleness window (zero command sent)
     reached_s: float | None = None  #: time of arrival [s since start]
     compute_ms: list[float] = field(default_factory=list)  #: controller time per cycle [ms]
     #: pose stamp -> command sent, per cycle [ms]: transport, waiting for the cycle, and the cycle's own work
@@ -152,6 +158,7 @@ class NodeReport:
         c = np.asarray(self.compute_ms) if self.compute_ms else np.zeros(1)
         return {"robot": self.name, "cycles": self.cycles, "late_cycles": self.late, "stalled_cycles": self.stalled,
                 "no_pose_cycles": self.no_pose,
+                "stale_pose_cycles": self.stale_pose,
                 "reached_s": self.reached_s, "fallbacks": self.fallbacks,
                 "compute_ms_median": float(np.median(c)), "compute_ms_p99": float(np.percentile(c, 99)),
                 "compute_ms_max": float(c.max()), **_percentiles("latency_ms", self.latency_ms)}
@@ -240,11 +247,17 @@ class RobotNode:
 
     def cycle(self, t: float) -> Twist:
         """One cycle at time ``t`` [s] (the stamp of what it sends): read, decide, send.  Without an own pose
-        yet, it sends a zero command."""
+        yet, or with one older than ``stale_after`` periods, it sends a zero command and no broadcast."""
         pose = self.backend.pose()
         self.table.update(self.backend.broadcasts(), self.backend.departed())
         if pose is None:
             self.report.no_pose += 1
+            return Twist(0.0, 0.0, 0.0)
+        if t - pose.t > self.fleet.stale_after * self.fleet.dt:
+            # its own pose is older than the staleness window (its pose source or this process stalled): it does
+            # not act on it — it stops and stays silent, so that its neighbours take it for the stopped robot it is
+            self.report.stale_pose += 1
+            self.backend.send(Twist(0.0, 0.0, 0.0), None, t)
             return Twist(0.0, 0.0, 0.0)
         begin, stamp = time.perf_counter(), pose.t
         pose = self.predicted(pose, t)

@@ -54,7 +54,7 @@ class RclpyBackend:
     def departed(self) -> list[str]:
         return list(self.zenoh.departed())
 
-    def send(self, cmd: Twist, broadcast: Broadcast, t: float) -> None:
+    def send(self, cmd: Twist, broadcast: Broadcast | None, t: float) -> None:
         msg = self._msg()
         twist = msg.twist if self.stamped else msg
         if self.stamped:

@@ -197,9 +197,10 @@ class LocalBackend:
         out, self.gone = self.gone, []
         return out
 
-    def send(self, cmd: Twist, broadcast: Broadcast, t: float) -> None:
+    def send(self, cmd: Twist, broadcast: Broadcast | None, t: float) -> None:
         self.bus.commands[self.name] = cmd
-        self.bus.outbox.append((self.name, t, broadcast))
+        if broadcast is not None:
+            self.bus.outbox.append((self.name, t, broadcast))
 
     def close(self) -> None:
         self.bus.backends.pop(self.name, None)

@@ -143,12 +143,13 @@ class ZenohBackend:
     def shutdown_requested(self) -> bool:
         return bool(self._drain(self.stop_sub))
 
-    def send(self, cmd: Twist, broadcast: Broadcast, t: float) -> None:
+    def send(self, cmd: Twist, broadcast: Broadcast | None, t: float) -> None:
         self.cmd_pub.put(encode_twist(cmd, self.stamped, t))
         self.send_broadcast(broadcast, t)
 
-    def send_broadcast(self, broadcast: Broadcast, t: float) -> None:
-        self.bcast_pub.put(encode_broadcast(broadcast, t))
+    def send_broadcast(self, broadcast: Broadcast | None, t: float) -> None:
+        if broadcast is not None:
+            self.bcast_pub.put(encode_broadcast(broadcast, t))
 
     def close(self) -> None:
         close_within(self.session)
