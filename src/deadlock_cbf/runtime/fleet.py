@@ -74,7 +74,9 @@ class SimFaults:
     die: Mapping[str, float] = field(default_factory=dict)  #: robot name -> time [s] it dies (stops, goes silent)
     #: probability that a robot's process skips a control cycle (starved of CPU; its robot holds its last command)
     stall: float = 0.0
-    command_timeout_s: float = 0.25  #: a robot with no command for this long stops (its driver's watchdog) [s]
+    #: a robot with no command for this long stops (its driver's watchdog) [s]; a fleet file's default is
+    #: :attr:`Fleet.window_s` (0.25 s at the default 5 cycles, 20 Hz)
+    command_timeout_s: float = 0.25
     rate_hz: float = 100.0  #: integration and pose publication rate
     seed: int = 0
 
@@ -104,6 +106,12 @@ class Fleet:
     @property
     def dt(self) -> float:
         return 1.0 / self.rate_hz
+
+    @property
+    def window_s(self) -> float:
+        """The staleness window ``stale_after / rate_hz`` [s]: a robot silent (or a pose) older than this is taken
+        for a stopped one (not acted on); every robot's watchdog must stop it within it."""
+        return self.stale_after / self.rate_hz
 
 
 def load_fleet(path: str | Path) -> Fleet:
@@ -177,23 +185,23 @@ def fleet_from_mapping(data: Any, source: str = "fleet") -> Fleet:
         forget = _number(f"{source}: fleet.forget_after", forget, stale, 1_000_000, integer=True)
     s = _section(f"{source}: fleet.sim", f.get("sim"), _SIM_KEYS)
     die = _section(f"{source}: fleet.sim.die", s.get("die"), set(names))
-    window = stale / rate  # a robot silent for this long is taken for a stopped one: its watchdog must stop it
-    timeout = s.get("command_timeout_s", window)
-    if isinstance(timeout, (int, float)) and not isinstance(timeout, bool) and timeout > window + 1e-12:
+    window = stale / rate  # Fleet.window_s: a robot silent this long is taken for stopped; its watchdog stops it
+    timeout = float(_number(f"{source}: fleet.sim.command_timeout_s", s.get("command_timeout_s", window), 1e-3))
+    if timeout > window + 1e-12:
         raise ScenarioError(f"{source}: fleet.sim.command_timeout_s = {timeout:g} s exceeds stale_after / rate_hz = "
                             f"{window:g} s: its robots would keep moving after their neighbours take them for "
                             f"stopped ones; lower it or raise fleet.stale_after")
-    delay = s.get("delay_s", 0.0)
-    if isinstance(delay, (int, float)) and not isinstance(delay, bool) and delay >= window:
+    delay = float(_number(f"{source}: fleet.sim.delay_s", s.get("delay_s", 0.0), 0.0, 10.0))
+    if delay >= window:
         raise ScenarioError(f"{source}: fleet.sim.delay_s = {delay:g} s is not below stale_after / rate_hz = "
                             f"{window:g} s: every pose would arrive too old to act on; lower it or raise "
                             f"fleet.stale_after")
     sim = SimFaults(pose_noise=float(_number(f"{source}: fleet.sim.pose_noise", s.get("pose_noise", 0.0), 0.0)),
-                    delay_s=float(_number(f"{source}: fleet.sim.delay_s", s.get("delay_s", 0.0), 0.0, 10.0)),
+                    delay_s=delay,
                     loss=float(_number(f"{source}: fleet.sim.loss", s.get("loss", 0.0), 0.0, 0.99)),
                     die={n: float(_number(f"{source}: fleet.sim.die.{n}", v, 0.0)) for n, v in die.items()},
                     stall=float(_number(f"{source}: fleet.sim.stall", s.get("stall", 0.0), 0.0, 0.99)),
-                    command_timeout_s=float(_number(f"{source}: fleet.sim.command_timeout_s", timeout, 1e-3, window)),
+                    command_timeout_s=timeout,
                     rate_hz=float(_number(f"{source}: fleet.sim.rate_hz", s.get("rate_hz", 100.0), rate, 10_000.0)),
                     seed=_number(f"{source}: fleet.sim.seed", s.get("seed", 0), 0, 2**32 - 1, integer=True))
     return Fleet(scenario=scenario, names=names, method=method, rate_hz=rate, stale_after=stale, forget_after=forget,

@@ -230,7 +230,7 @@ class RobotNode:
     def predicted(self, pose: Pose, t: float) -> Pose:
         """``pose`` moved on from its stamp to ``t`` [s] under the last command (latency compensation: a pose
         that arrives τ late is where the robot was τ ago), by at most the staleness window."""
-        tau = min(t - pose.t, self.fleet.stale_after * self.fleet.dt)
+        tau = min(t - pose.t, self.fleet.window_s)
         if tau <= 0.0:
             return pose
         if self.unicycle:
@@ -253,7 +253,7 @@ class RobotNode:
         if pose is None:
             self.report.no_pose += 1
             return Twist(0.0, 0.0, 0.0)
-        if t - pose.t > self.fleet.stale_after * self.fleet.dt:
+        if t - pose.t > self.fleet.window_s:
             # its own pose is older than the staleness window (its pose source or this process stalled): it does
             # not act on it — it stops and stays silent, so that its neighbours take it for the stopped robot it is
             self.report.stale_pose += 1
