@@ -54,7 +54,7 @@ from scipy.spatial import cKDTree
 from . import _numba_cache  # noqa: F401 - before any compiled function: the cache's locators
 from .reachability import blocked_cells
 
-__all__ = ["Router", "segment_clearance", "walls", "closed_map"]
+__all__ = ["Router", "segment_clearance", "walls", "closed_map", "warm_up"]
 
 Array = NDArray[np.float64]
 
@@ -416,3 +416,9 @@ class Router:
                     routed)
             out[plan.agents] = routed
         return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the route's query: an agent's first detour (:mod:`deadlock_cbf.detour`)
+    would otherwise compile it mid-run, a second here and several on a loaded machine, in a robot's control cycle."""
+    Router(np.zeros((1, 2)), np.ones(1), np.array([[3.0, 0.0]]), np.ones(1), posts=True).goals(np.array([[-3.0, 0.0]]))

@@ -31,6 +31,7 @@ from .limits import limit_rows
 from .movers import movers_at
 from .observation import ObservationBatch
 from .rotation import initial_rotation
+from .routing import warm_up as route_warm_up
 from .safety_filter import SafetyFilter
 from .scenarios import Scenario
 from .sensing import IntArray, gather, pressed_neighbours, received_waiting, sensed
@@ -295,6 +296,8 @@ def _record(scenarios: list[Scenario], controller: Controller, k: int, progress:
     warm = time.perf_counter()
     if world.nominal is None:  # a user's nominal controller may keep state: never call it an extra time
         advance(world, state, controller)  # untimed warm-up: compiles the kernels on a cold cache (advance is pure)
+    if controller.detour_after > 0.0:
+        route_warm_up()  # and a detour's route query, which no first step calls
     warmup = time.perf_counter() - warm
     start = time.perf_counter()
     for i in range(k):

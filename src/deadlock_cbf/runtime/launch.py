@@ -1,7 +1,9 @@
 """``deadlock-cbf fleet``: the simulated robots and one ``agent`` process per robot, started and stopped together.
 
 The launcher starts ``fleet-sim`` (listening on the hub) and then every robot's ``agent`` process (connecting to
-it), each a separate Python process exchanging only what the robots broadcast over Zenoh.  It waits for the
+it), each a separate Python process exchanging only what the robots broadcast over Zenoh.  Before that it compiles
+the controller's kernels once in its own process (:func:`.node.warm_up`; on a cold cache about a minute on 2 cores),
+so that the robots' processes load them from numba's cache rather than each compile them at once.  It waits for the
 simulator to finish (every live robot home, or the fleet's duration), then stops every process it started:
 SIGTERM, and SIGKILL after a grace period.  Each process writes its report into the output folder and its rosbag2
 into ``bags/`` (:mod:`.bags`); the launcher returns the reports together.
@@ -55,6 +57,11 @@ def launch(fleet: Fleet, fleet_file: Path, out: Path, hub: str | None = None, ti
            quiet: bool = True) -> dict:
     """Run the whole fleet (module docstring); returns ``{"sim": ..., "agents": [...]}`` from the reports in
     ``out``.  ``hub`` overrides the fleet file's; ``timeout_s`` bounds the whole run (default duration + 60 s)."""
+    from .._numba_cache import announce_compilation
+    from .node import warm_up
+
+    announce_compilation()  # one line on stderr, on a cold cache only
+    warm_up(fleet)  # once here: N processes compiling at once on a small machine miss fleet-sim's wait
     out.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(fleet_file, out / "fleet.yaml")  # what fleet-report reads
     hub_args = ["--hub", hub] if hub else []

@@ -30,6 +30,7 @@ Units: the wire is in metres (:mod:`.wire`), the controller in the fleet file's 
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections.abc import Callable
@@ -42,11 +43,12 @@ from numpy.typing import NDArray
 from ..agent import Agent, Broadcast
 from ..controller import Controller
 from ..params import preset
+from ..routing import warm_up as route_warm_up
 from ..simulator import _unicycle_step, controlled_points
 from .fleet import Fleet
 from .wire import Pose, Twist
 
-__all__ = ["Backend", "NeighbourTable", "NodeReport", "Rate", "RobotNode", "controller_of"]
+__all__ = ["Backend", "NeighbourTable", "NodeReport", "Rate", "RobotNode", "agent_of", "controller_of", "warm_up"]
 
 Array = NDArray[np.float64]
 
@@ -170,6 +172,51 @@ def controller_of(fleet: Fleet) -> Controller:
     return Controller(fleet.method, preset(sc.preset or "roundabout").replace(**dict(sc.params)))
 
 
+def agent_of(fleet: Fleet, i: int, controller: Controller | None = None) -> Agent:
+    """Robot i's :class:`~deadlock_cbf.agent.Agent`: its goal, radius, robot profile and static map, in the fleet
+    file's unit."""
+    sc = fleet.scenario
+    unicycle = sc.dynamics == "unicycle"
+    robot = sc.robot[i] if isinstance(sc.robot, (list, tuple)) else sc.robot
+    return Agent(controller or controller_of(fleet), goal=sc.goals[i], radius=float(sc.control_radii[i]),
+                 robot=robot, length_unit=sc.length_unit,
+                 projection_distance=sc.projection_distance if unicycle else None, unicycle_mapping=sc.unicycle_mapping,
+                 static_map=(sc.obstacles_x, sc.obstacles_r),  # the map it routes on, as the simulator
+                 workspace=np.concatenate([sc.starts, sc.goals]))
+
+
+def warm_up(fleet: Fleet) -> None:
+    """Compile (or load from numba's cache) every kernel a cycle of the fleet's robots may call — once per distinct
+    robot profile —, so that no cycle is late by a compilation (seconds on a cold cache; many more with every
+    robot's process compiling at once on a small machine).  ``deadlock-cbf fleet`` calls it once before starting
+    the processes, which then load the kernels from the cache."""
+    sc = fleet.scenario
+    robots = list(sc.robot) if isinstance(sc.robot, (list, tuple)) else [sc.robot] * len(fleet.names)
+    first: dict[str, int] = {}
+    for i, profile in enumerate(robots):
+        first.setdefault(repr(profile), i)
+    for i in first.values():
+        _throwaway_steps(fleet, i, agent_of(fleet, i))
+
+
+def _throwaway_steps(fleet: Fleet, i: int, agent: Agent) -> None:
+    """Commands from robot i's start that nobody executes: a free one, the fallback path (an infeasible QP:
+    overlapping discs on both sides) and a detour's route query — each compiled on first use otherwise."""
+    sc = fleet.scenario
+    heading = None
+    if sc.dynamics == "unicycle":
+        e = sc.goals[i] - sc.starts[i]
+        heading = float(sc.headings[i]) if sc.headings is not None else math.atan2(e[1], e[0])
+    x, r = sc.starts[i], agent.radius
+    far = Broadcast(x=x + 1e3 * r, u=np.zeros(2), risk=0.0, radius=r)
+    copy.deepcopy(agent).step(x, neighbors=[far], dt=fleet.dt, obstacle_x=sc.obstacles_x,
+                              obstacle_radius=sc.obstacles_r, heading=heading)
+    pinned = x + np.array([[1.5 * r, 0.0], [-1.5 * r, 0.0]])
+    copy.deepcopy(agent).step(x, neighbors=[far], dt=fleet.dt, obstacle_x=pinned, obstacle_radius=np.full(2, r),
+                              heading=heading)
+    route_warm_up()
+
+
 class RobotNode:
     """Robot ``name`` of ``fleet`` on ``backend``: :meth:`cycle` is one control cycle, :meth:`run` the loop."""
 
@@ -180,13 +227,7 @@ class RobotNode:
         self.unit = sc.length_unit
         self.unicycle = sc.dynamics == "unicycle"
         self.l = sc.projection_distance if self.unicycle else 0.0
-        robot = sc.robot[i] if isinstance(sc.robot, (list, tuple)) else sc.robot
-        self.agent = Agent(controller or controller_of(fleet), goal=sc.goals[i], radius=float(sc.control_radii[i]),
-                           robot=robot, length_unit=self.unit,
-                           projection_distance=self.l if self.unicycle else None,
-                           unicycle_mapping=sc.unicycle_mapping,
-                           static_map=(sc.obstacles_x, sc.obstacles_r),  # the map it routes on, as the simulator
-                           workspace=np.concatenate([sc.starts, sc.goals]))
+        self.agent = agent_of(fleet, i, controller)
         self.table = NeighbourTable(fleet.stale_after, fleet.forget_after)
         self.report = NodeReport(name)
         self.tolerance = float(sc.tolerance)
@@ -198,23 +239,8 @@ class RobotNode:
         return self.fleet.sim.stall > 0 and bool(self._stalls.uniform() < self.fleet.sim.stall)
 
     def warm_up(self) -> None:
-        """Compile (or load) the controller's kernels with one throwaway command from the start, so that the first
-        real cycle is not late by the compilation (seconds on a cold cache)."""
-        import copy
-
-        sc = self.fleet.scenario
-        heading = None
-        if self.unicycle:
-            e = sc.goals[self.i] - sc.starts[self.i]
-            heading = float(sc.headings[self.i]) if sc.headings is not None else math.atan2(e[1], e[0])
-        x, r = sc.starts[self.i], self.agent.radius
-        far = Broadcast(x=x + 1e3 * r, u=np.zeros(2), risk=0.0, radius=r)
-        copy.deepcopy(self.agent).step(x, neighbors=[far], dt=self.fleet.dt, obstacle_x=sc.obstacles_x,
-                                       obstacle_radius=sc.obstacles_r, heading=heading)
-        # and the fallback path (an infeasible QP: overlapping discs on both sides), compiled on first use
-        pinned = x + np.array([[1.5 * r, 0.0], [-1.5 * r, 0.0]])
-        copy.deepcopy(self.agent).step(x, neighbors=[far], dt=self.fleet.dt, obstacle_x=pinned,
-                                       obstacle_radius=np.full(2, r), heading=heading)
+        """Compile (or load) every kernel of its cycle before the first one (:func:`warm_up`)."""
+        _throwaway_steps(self.fleet, self.i, self.agent)
 
     def announce(self, t: float) -> bool:
         """Before the first cycle: broadcast where it stands (zero velocity, no risk yet) and send a zero
