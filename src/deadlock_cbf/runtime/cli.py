@@ -30,7 +30,9 @@ def add_parsers(sub: Any) -> None:
     fs = sub.add_parser("fleet-sim", help="simulated robots (the simulator's dynamics) as a Zenoh peer")
     fs.add_argument("--fleet", required=True)
     fs.add_argument("--hub", **hub)
-    fs.add_argument("--wait", type=float, default=30.0, help="seconds to wait for every robot process (default 30)")
+    fs.add_argument("--wait", type=float, default=30.0,
+                    help="seconds to wait for every robot process to come up (default 30), and past that for those "
+                         "still starting (compiling their kernels), at most 600 s more")
     fs.add_argument("--out", default=None, help="folder for the report (fleet-sim.json)")
     fs.add_argument("--bag", default=None, help="rosbag2 (MCAP) folder to write of the true poses")
     fl = sub.add_parser("fleet", help="start fleet-sim and one agent process per robot, stop them all at the end")

@@ -14,7 +14,8 @@ typestore:
 Keys (:func:`key`):
 
 * plain (default): ``deadlock_cbf/<robot>/pose``, ``…/cmd_vel``, ``…/broadcast``; liveliness tokens
-  ``deadlock_cbf/@alive/<robot>``;
+  ``deadlock_cbf/@alive/<robot>`` (up, cycling at the fleet's rate) and ``deadlock_cbf/@starting/<robot>`` (its
+  process runs but is still compiling or loading its kernels: up to minutes on a cold cache);
 * ROS 2 (``rmw_zenoh`` ≥ 0.2.4, Jazzy and later): ``<domain>/<robot>/<topic>/<pkg>::msg::dds_::<Type>_/RIHS01_<hash>``,
   the type hash from the typestore, with the 33-byte attachment ``<q sequence number, q source time [ns], B 16,
   16-byte GID>`` that ``rmw_zenoh`` subscribers require (:func:`attachment`).  Humble's rmw_zenoh (0.1.x) used
@@ -34,7 +35,7 @@ from ..agent import Broadcast
 
 __all__ = ["BROADCAST_MSG", "BROADCAST_TYPE", "PREFIX", "Pose", "Twist", "attachment", "decode_broadcast",
            "decode_pose", "decode_twist", "encode_broadcast", "encode_pose", "encode_twist", "key", "liveliness_key",
-           "parse_attachment", "split_stamp", "stamp_seconds", "type_hash", "typestore", "yaw_of"]
+           "parse_attachment", "split_stamp", "stamp_seconds", "starting_key", "type_hash", "typestore", "yaw_of"]
 
 BROADCAST_TYPE = "deadlock_cbf_msgs/msg/Broadcast"
 #: the broadcast message's definition (ROS 2 .msg syntax)
@@ -96,7 +97,13 @@ def key(robot: str, topic: str, msgtype: str | None = None, ros2_domain: int | N
 
 
 def liveliness_key(robot: str) -> str:
+    """A robot process's liveliness token: it is up and cycles at the fleet's rate."""
     return f"{PREFIX}/@alive/{robot}"
+
+
+def starting_key(robot: str) -> str:
+    """A robot process's token while it starts (warming up its kernels), before :func:`liveliness_key`'s."""
+    return f"{PREFIX}/@starting/{robot}"
 
 
 def attachment(sequence: int, t_ns: int, gid: bytes) -> bytes:

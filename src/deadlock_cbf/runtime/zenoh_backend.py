@@ -3,10 +3,12 @@
 Sessions are Zenoh peers with multicast scouting off (unless the fleet file asks), listening on loopback by default
 (``transport.listen``) and connecting to ``transport.hub`` (where ``fleet-sim`` or a router listens); peers find each
 other by gossip over that connection.  Subscribers deliver into ring channels that the control loop drains: no
-callback calls Zenoh or blocks.  Each robot process declares a liveliness token (:func:`~.wire.liveliness_key`);
-the others see it end when the process dies (within the session lease when it hangs), and the node's staleness
-timeout covers the rest.  In ROS 2 mode (``transport.ros2_domain``) every key and attachment is ``rmw_zenoh``'s
-(:mod:`.wire`), so a ROS 2 robot on ``rmw_zenoh`` receives ``/<robot>/cmd_vel`` and publishes ``/<robot>/pose``.
+callback calls Zenoh or blocks.  Each robot process declares a token while it starts (:func:`~.wire.starting_key`:
+``fleet-sim`` waits for a robot still compiling its kernels) and then its liveliness token
+(:func:`~.wire.liveliness_key`); the others see it end when the process dies (within the session lease when it
+hangs), and the node's staleness timeout covers the rest.  In ROS 2 mode (``transport.ros2_domain``) every key
+and attachment is ``rmw_zenoh``'s (:mod:`.wire`), so a ROS 2 robot on ``rmw_zenoh`` receives ``/<robot>/cmd_vel``
+and publishes ``/<robot>/pose``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from .wire import (
     encode_twist,
     key,
     liveliness_key,
+    starting_key,
 )
 
 __all__ = ["ZenohBackend", "open_session", "run_agent", "run_fleet_sim", "close_within"]
@@ -108,10 +111,13 @@ class ZenohBackend:
         self.bcast_pub = _Publisher(s, key(name, "broadcast", ros2_domain=self.dom), ros2)
         self.token: Any = None
         self.latest: Pose | None = None
+        self.starting: Any = s.liveliness().declare_token(starting_key(name))  # until ready(): warming up
 
     def ready(self) -> None:
-        """Declare this robot's liveliness token: it is up and will answer at the fleet's rate."""
+        """Declare this robot's liveliness token: it is up and will answer at the fleet's rate (and it no longer
+        starts)."""
         self.token = self.session.liveliness().declare_token(liveliness_key(self.name))
+        self.starting.undeclare()
 
     def _drain(self, sub: Any) -> list[Any]:
         out = []
@@ -210,13 +216,44 @@ def run_agent(fleet: Fleet, name: str, out: Path | None = None, duration_s: floa
     return report
 
 
+#: [s] the longest fleet-sim waits past its ``wait_s`` for robots whose processes are still starting
+STARTING_LIMIT_S = 600.0
+
+
+def _wait_for_robots(zenoh: Any, alive_sub: Any, starting_sub: Any, names: set[str], wait_s: float,
+                     stop: threading.Event) -> tuple[set[str], set[str]]:
+    """Until every robot of ``names`` is up: at most ``wait_s`` [s], and past it while some robot's process is still
+    starting (its starting token stands: compiling its kernels on a cold cache, many at once on a small machine),
+    at most :data:`STARTING_LIMIT_S` more.  Returns the robots up and those still starting."""
+    alive: set[str] = set()
+    starting: set[str] = set()
+    t0 = time.monotonic()
+    while alive != names and not stop.is_set():
+        for sub, got in ((alive_sub, alive), (starting_sub, starting)):
+            for _ in range(1000):
+                s = sub.try_recv()
+                if s is None:
+                    break
+                name = str(s.key_expr).rsplit("/", 1)[-1]
+                if s.kind != zenoh.SampleKind.DELETE:
+                    got.add(name)
+                elif got is starting:  # its process ended while it started (a robot up stays counted if it dies)
+                    starting.discard(name)
+        waited = time.monotonic() - t0
+        if waited >= wait_s + STARTING_LIMIT_S or (waited >= wait_s and not (starting - alive)):
+            break
+        time.sleep(0.05)
+    return alive, starting
+
+
 def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None, wait_s: float = 30.0,
                   bag: Path | None = None) -> dict:
-    """The simulated robots as one Zenoh peer listening on the hub: it waits (at most ``wait_s``) for every robot
-    process's liveliness, then integrates the received commands and publishes poses (stamped with the wall
-    clock when taken: a delayed pose arrives with its old stamp)
-    at ``sim.rate_hz`` until every live robot arrived or the fleet's duration ends; robots that die are
-    told to exit.  ``bag``: a rosbag2 of the true poses (``/<robot>/pose_true``, stamped with the simulated time).
+    """The simulated robots as one Zenoh peer listening on the hub: it waits (at most ``wait_s``, longer for a robot
+    whose process is still starting: :func:`_wait_for_robots`) for every robot process's liveliness, then
+    integrates the received commands and publishes poses (stamped with the wall clock when taken: a delayed pose
+    arrives with its old stamp) at ``sim.rate_hz`` until every live robot arrived or the fleet's duration ends;
+    robots that die are told to exit.  ``bag``: a rosbag2 of the true poses (``/<robot>/pose_true``, stamped with
+    the simulated time).
     Returns the summary."""
     zenoh = _zenoh()
     stop = _stop_flag()
@@ -236,15 +273,9 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
     stop_pubs = {n: session.declare_publisher(f"{PREFIX}/{n}/shutdown") for n in names}
     alive_sub = session.liveliness().declare_subscriber(liveliness_key("*"), zenoh.handlers.FifoChannel(256),
                                                         history=True)
-    alive: set[str] = set()
-    deadline = time.monotonic() + wait_s
-    while alive != set(names) and time.monotonic() < deadline and not stop.is_set():
-        for _ in range(1000):
-            s = alive_sub.try_recv()
-            if s is None:
-                break
-            alive.add(str(s.key_expr).rsplit("/", 1)[-1])
-        time.sleep(0.05)
+    starting_sub = session.liveliness().declare_subscriber(starting_key("*"), zenoh.handlers.FifoChannel(256),
+                                                           history=True)
+    alive, starting = _wait_for_robots(zenoh, alive_sub, starting_sub, set(names), wait_s, stop)
     started = sorted(alive)
     told: set[str] = set()
     dt = 1.0 / fleet.sim.rate_hz
@@ -278,7 +309,8 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
                 stop_pubs[n].put(b"")
                 told.add(n)
         rate.sleep()
-    summary = {**robots.report.summary(), "robots_started": started, "late_cycles": rate.late,
+    summary = {**robots.report.summary(), "robots_started": started, "robots_still_starting": sorted(starting - alive),
+               "late_cycles": rate.late,
                "wall_s": time.monotonic() - wall0, "epoch0": epoch0}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
