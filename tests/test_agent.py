@@ -96,3 +96,31 @@ def test_waiting_travels_from_one_robot_to_the_next():
                                     waiting=np.array([0.0, b.waiting])))
     assert cmd.zeta == pytest.approx(ref.zeta[0], rel=1e-12) and cmd.zeta > 0.5
     np.testing.assert_allclose(cmd.omega, ref.omega[0], atol=1e-12)
+
+
+@pytest.mark.parametrize("d, unicycle", [(2, False), (3, False), (2, True)])
+def test_warm_up_leaves_the_agent_as_it_was(d, unicycle):
+    """Agent.warm_up runs throwaway cycles on copies: afterwards the agent's state and its next commands are those
+    of an agent never warmed up, in 2-D, 3-D and as a unicycle (which needs its heading there too)."""
+    import copy
+
+    rng = np.random.default_rng(5 + d)
+    ctl = Controller("adaptive", random_params(rng, "roundabout"))
+    goal = rng.uniform(5.0, 9.0, d)
+    kw = {"projection_distance": 0.3} if unicycle else {}
+    agent = Agent(ctl, goal=goal, radius=1.1, static_map=(rng.uniform(2.0, 4.0, (1, d)), np.array([0.7])), **kw)
+    twin = copy.deepcopy(agent)
+    heading = 0.4 if unicycle else None
+    if unicycle:
+        with pytest.raises(InvalidInputError, match="heading"):
+            agent.warm_up(np.zeros(d))
+    agent.warm_up(np.zeros(d), 0.05, heading=heading)
+    for k in ("Q", "u_broadcast", "u_applied", "_clock"):
+        np.testing.assert_array_equal(getattr(agent, k), getattr(twin, k))
+    assert agent.last is None and agent._detours == twin._detours
+    x = np.zeros(d)
+    other = Broadcast(x=np.full(d, 2.5), u=np.zeros(d), risk=0.0, radius=1.0)
+    for _ in range(3):
+        a, b = (z.step(x, neighbors=[other], dt=0.05, heading=heading) for z in (agent, twin))
+        np.testing.assert_array_equal(a.u, b.u)
+        x = x + 0.05 * a.u

@@ -5,6 +5,7 @@ Section IV-B), the velocity it broadcasts (the applied one for the ``paper`` for
 ``roundabout``) and its last command.  :class:`Agent` carries them, so a robot loop is::
 
     agent = Agent(Controller("adaptive"), goal=[10.0, 0.0], radius=2.0)
+    agent.warm_up(my_position())                            # compile every kernel now, not in a cycle
     while running:
         x = my_position()                                   # own position (the controlled point)
         others = received_broadcasts()                      # neighbours' Broadcast messages
@@ -34,6 +35,7 @@ from .observation import Observation, ObservationBatch, as_array
 from .robots import RobotProfile, robots_of
 from .rotation import initial_rotation
 from .routing import Router
+from .routing import warm_up as route_warm_up
 from .scenarios import MAPPINGS
 
 __all__ = ["Agent", "Broadcast"]
@@ -200,6 +202,26 @@ class Agent:
             self.vw = unicycle_commands(pose, cmd.u[None], float(self.projection_distance),  # type: ignore[arg-type]
                                         float(dt) if self.unicycle_mapping == "exact" else None)[0]
         return cmd
+
+    def warm_up(self, x: ArrayLike, dt: float = 0.05, *, obstacle_x: ArrayLike | None = None,
+                obstacle_radius: ArrayLike | None = None, heading: float | None = None) -> None:
+        """Compile (or load from numba's cache) every kernel a cycle of this agent can call, by throwaway cycles
+        from ``x`` on copies of it (its own state is left as it was): a free one among the obstacles given, an
+        infeasible one (discs overlapping it on both sides: the least-violation fallback) and a detour's route
+        query.  Call it before the control loop: on a cold cache the first cycle, the first fallback and the first
+        detour would each be late by their compilation (about 35 s in all on a 2-core machine)."""
+        import copy
+
+        x = as_array("x", x, self.goal.shape)
+        r, side = self.radius, np.zeros_like(x)
+        side[0] = 1.5 * self.radius
+        far = Broadcast(x=x + 1e3 * r, u=np.zeros_like(x), risk=0.0, radius=r)
+        copy.deepcopy(self).step(x, neighbors=[far], dt=dt, obstacle_x=obstacle_x, obstacle_radius=obstacle_radius,
+                                 heading=heading)
+        copy.deepcopy(self).step(x, neighbors=[far], dt=dt, obstacle_x=np.stack([x + side, x - side]),
+                                 obstacle_radius=np.full(2, r), heading=heading)
+        if self.controller.detour_after > 0.0:
+            route_warm_up()
 
     def broadcast(self, x: ArrayLike, obstacle_x: ArrayLike | None = None, obstacle_radius: ArrayLike | None = None,
                   obstacle_u: ArrayLike | None = None) -> Broadcast:

@@ -30,7 +30,6 @@ Units: the wire is in metres (:mod:`.wire`), the controller in the fleet file's 
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from collections.abc import Callable
@@ -43,7 +42,6 @@ from numpy.typing import NDArray
 from ..agent import Agent, Broadcast
 from ..controller import Controller
 from ..params import preset
-from ..routing import warm_up as route_warm_up
 from ..simulator import _unicycle_step, controlled_points
 from .fleet import Fleet
 from .wire import Pose, Twist
@@ -200,21 +198,14 @@ def warm_up(fleet: Fleet) -> None:
 
 
 def _throwaway_steps(fleet: Fleet, i: int, agent: Agent) -> None:
-    """Commands from robot i's start that nobody executes: a free one, the fallback path (an infeasible QP:
-    overlapping discs on both sides) and a detour's route query — each compiled on first use otherwise."""
+    """:meth:`Agent.warm_up <deadlock_cbf.agent.Agent.warm_up>` of robot i at its start, among the fleet's
+    obstacles, with its heading there."""
     sc = fleet.scenario
     heading = None
     if sc.dynamics == "unicycle":
         e = sc.goals[i] - sc.starts[i]
         heading = float(sc.headings[i]) if sc.headings is not None else math.atan2(e[1], e[0])
-    x, r = sc.starts[i], agent.radius
-    far = Broadcast(x=x + 1e3 * r, u=np.zeros(2), risk=0.0, radius=r)
-    copy.deepcopy(agent).step(x, neighbors=[far], dt=fleet.dt, obstacle_x=sc.obstacles_x,
-                              obstacle_radius=sc.obstacles_r, heading=heading)
-    pinned = x + np.array([[1.5 * r, 0.0], [-1.5 * r, 0.0]])
-    copy.deepcopy(agent).step(x, neighbors=[far], dt=fleet.dt, obstacle_x=pinned, obstacle_radius=np.full(2, r),
-                              heading=heading)
-    route_warm_up()
+    agent.warm_up(sc.starts[i], fleet.dt, obstacle_x=sc.obstacles_x, obstacle_radius=sc.obstacles_r, heading=heading)
 
 
 class RobotNode:
