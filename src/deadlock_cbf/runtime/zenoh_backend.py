@@ -224,7 +224,7 @@ def _wait_for_robots(zenoh: Any, alive_sub: Any, starting_sub: Any, names: set[s
                      stop: threading.Event) -> tuple[set[str], set[str]]:
     """Until every robot of ``names`` is up: at most ``wait_s`` [s], and past it while some robot's process is still
     starting (its starting token stands: compiling its kernels on a cold cache, many at once on a small machine),
-    at most :data:`STARTING_LIMIT_S` more.  Returns the robots up and those still starting."""
+    at most :data:`STARTING_LIMIT_S` more.  Returns the robots up and those of ``names`` still starting."""
     alive: set[str] = set()
     starting: set[str] = set()
     t0 = time.monotonic()
@@ -240,10 +240,10 @@ def _wait_for_robots(zenoh: Any, alive_sub: Any, starting_sub: Any, names: set[s
                 elif got is starting:  # its process ended while it started (a robot up stays counted if it dies)
                     starting.discard(name)
         waited = time.monotonic() - t0
-        if waited >= wait_s + STARTING_LIMIT_S or (waited >= wait_s and not (starting - alive)):
+        if waited >= wait_s + STARTING_LIMIT_S or (waited >= wait_s and not (starting & names) - alive):
             break
         time.sleep(0.05)
-    return alive, starting
+    return alive, (starting & names) - alive
 
 
 def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None, wait_s: float = 30.0,
@@ -275,7 +275,7 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
                                                         history=True)
     starting_sub = session.liveliness().declare_subscriber(starting_key("*"), zenoh.handlers.FifoChannel(256),
                                                            history=True)
-    alive, starting = _wait_for_robots(zenoh, alive_sub, starting_sub, set(names), wait_s, stop)
+    alive, still = _wait_for_robots(zenoh, alive_sub, starting_sub, set(names), wait_s, stop)
     started = sorted(alive)
     told: set[str] = set()
     dt = 1.0 / fleet.sim.rate_hz
@@ -309,7 +309,7 @@ def run_fleet_sim(fleet: Fleet, out: Path | None = None, hub: str | None = None,
                 stop_pubs[n].put(b"")
                 told.add(n)
         rate.sleep()
-    summary = {**robots.report.summary(), "robots_started": started, "robots_still_starting": sorted(starting - alive),
+    summary = {**robots.report.summary(), "robots_started": started, "robots_still_starting": sorted(still),
                "late_cycles": rate.late,
                "wall_s": time.monotonic() - wall0, "epoch0": epoch0}
     if out is not None:
