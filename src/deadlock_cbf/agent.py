@@ -214,7 +214,7 @@ class Agent:
 
         x = as_array("x", x, self.goal.shape)
         r, side = self.radius, np.zeros_like(x)
-        side[0] = 1.5 * self.radius
+        side[0] = 1.5 * r
         far = Broadcast(x=x + 1e3 * r, u=np.zeros_like(x), risk=0.0, radius=r)
         copy.deepcopy(self).step(x, neighbors=[far], dt=dt, obstacle_x=obstacle_x, obstacle_radius=obstacle_radius,
                                  heading=heading)

@@ -40,6 +40,7 @@ Shapes: agent axis first, x (N, d) with d = 2 or 3, lengths in the scenario's un
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -418,6 +419,7 @@ class Router:
         return out
 
 
+@functools.cache  # once per process
 def warm_up() -> None:
     """Compile (or load from numba's cache) the route's query: an agent's first detour (:mod:`deadlock_cbf.detour`)
     would otherwise compile it mid-run, a second here and several on a loaded machine, in a robot's control cycle."""

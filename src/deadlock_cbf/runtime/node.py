@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from ..agent import Agent, Broadcast
 from ..controller import Controller
 from ..params import preset
-from ..simulator import _unicycle_step, controlled_points
+from ..simulator import _unicycle_step, controlled_points, initial_poses
 from .fleet import Fleet
 from .wire import Pose, Twist
 
@@ -194,18 +194,16 @@ def warm_up(fleet: Fleet) -> None:
     for i, profile in enumerate(robots):
         first.setdefault(repr(profile), i)
     for i in first.values():
-        _throwaway_steps(fleet, i, agent_of(fleet, i))
+        _warm_up_robot(fleet, i, agent_of(fleet, i))
 
 
-def _throwaway_steps(fleet: Fleet, i: int, agent: Agent) -> None:
+def _warm_up_robot(fleet: Fleet, i: int, agent: Agent) -> None:
     """:meth:`Agent.warm_up <deadlock_cbf.agent.Agent.warm_up>` of robot i at its start, among the fleet's
-    obstacles, with its heading there."""
+    obstacles, with its heading there (as the simulator starts it)."""
     sc = fleet.scenario
-    heading = None
-    if sc.dynamics == "unicycle":
-        e = sc.goals[i] - sc.starts[i]
-        heading = float(sc.headings[i]) if sc.headings is not None else math.atan2(e[1], e[0])
-    agent.warm_up(sc.starts[i], fleet.dt, obstacle_x=sc.obstacles_x, obstacle_radius=sc.obstacles_r, heading=heading)
+    poses = initial_poses(sc)
+    agent.warm_up(sc.starts[i], fleet.dt, obstacle_x=sc.obstacles_x, obstacle_radius=sc.obstacles_r,
+                  heading=None if poses is None else float(poses[i, 2]))
 
 
 class RobotNode:
@@ -231,7 +229,7 @@ class RobotNode:
 
     def warm_up(self) -> None:
         """Compile (or load) every kernel of its cycle before the first one (:func:`warm_up`)."""
-        _throwaway_steps(self.fleet, self.i, self.agent)
+        _warm_up_robot(self.fleet, self.i, self.agent)
 
     def announce(self, t: float) -> bool:
         """Before the first cycle: broadcast where it stands (zero velocity, no risk yet) and send a zero
