@@ -321,7 +321,10 @@ def roundabout_build(p: Params, method: str, obs):
     w_obstacles = np.where(static, w, 0.0).max(axis=1, initial=0.0)
     wmax = np.maximum(w_agents, w_obstacles * stall)  # obstacles count only where the agent stalls
     if method == "adaptive":
-        zeta = np.where(sensed, expit(p.steepness * (risk - p.c)), 0.0) * wmax ** (1.0 / p.activation_range) * gate
+        reach = wmax ** (1.0 / p.activation_range)
+        if d == 2:  # the wide range only for an agent that waits
+            reach = np.maximum(wmax, broadcast_waiting(p, obs) * reach)
+        zeta = np.where(sensed, expit(p.steepness * (risk - p.c)), 0.0) * reach * gate
     elif method == "deadlock-resolution":
         zeta = wmax * gate
     else:

@@ -281,29 +281,40 @@ def test_a_crowd_settled_at_its_goals_stays_put(seed, n, spacing):
 @settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 10**6), scale=st.sampled_from([0.1, 1.0, 3.0]), speed=st.floats(0.0, 2.0))
 def test_in_3d_the_goal_turns_only_for_an_agent_that_waits(seed, scale, speed):
-    """docs/formulation.md, *only where it waits (3D)*: two agents closing head-on in contact range, at ``speed`` ×
-    their nominal pace — the same pair in 3D has ζ = its 2D ζ times its own broadcast waiting_i, for both resolution
-    methods: 0 for an agent that makes progress fast, the 2D value for one at rest."""
+    """docs/formulation.md, *only where it waits (3D)* and *indicator*: two agents closing head-on in contact range,
+    at ``speed`` × their nominal pace. In 3D ζ is its 2D value at the activation range λ = 1 (contact range) times the
+    agent's own broadcast waiting_i, for both resolution methods: 0 for an agent that makes progress fast. In 2D
+    ``adaptive`` reads the wide range λ only for an agent that waits: ζ_2D(λ) = max(ζ_2D(1), ζ_3D(λ))."""
     from conftest import observed, random_params, waits
 
     rng = np.random.default_rng(seed)
-    p = random_params(rng, "roundabout", u_max=None)
+    wide = random_params(rng, "roundabout", u_max=None)
+    contact = dataclasses.replace(wide, activation_range=1.0)
     r = scale * rng.uniform(0.8, 1.2, 2)
     turn = rng.uniform(0, 2 * np.pi)
     axis = np.array([np.cos(turn), np.sin(turn)])
     gap = 0.05 * r.sum()
     x = np.stack([-(r[0] + gap / 2) * axis, (r[1] + gap / 2) * axis])
     goals = np.stack([20 * scale * axis, -20 * scale * axis])
-    pace = 0.5 * p.gamma * np.linalg.norm(goals - x, axis=1)[:, None]  # (γ/2)‖x − g‖, the nominal speed
+    pace = 0.5 * wide.gamma * np.linalg.norm(goals - x, axis=1)[:, None]  # (γ/2)‖x − g‖, the nominal speed
     u = speed * pace * np.stack([axis, -axis])
     lift = lambda a: np.concatenate([a, np.zeros((2, 1))], axis=1)  # noqa: E731  the same pair in the plane z = 0
     for method in RESOLVING:
-        ctl = Controller(method, p)
-        flat = ctl.command_batch(observed(x, goals, r, u)).zeta
-        space = ctl.command_batch(observed(lift(x), lift(goals), r, lift(u))).zeta
+        zeta = {}
+        for name, p in (("wide", wide), ("contact", contact)):
+            ctl = Controller(method, p)
+            zeta[name, 2] = ctl.command_batch(observed(x, goals, r, u)).zeta
+            zeta[name, 3] = ctl.command_batch(observed(lift(x), lift(goals), r, lift(u))).zeta
         wait = waits(ctl, lift(x), lift(goals), r, lift(u))
-        assert np.all(flat > 0.5), (method, flat)
-        np.testing.assert_allclose(space, flat * wait, rtol=1e-9, atol=1e-12, err_msg=method)
+        assert np.all(zeta["contact", 2] > 0.5), (method, zeta)
+        np.testing.assert_allclose(zeta["contact", 3], zeta["contact", 2] * wait, rtol=1e-9, atol=1e-12,
+                                   err_msg=method)
+        if method == "adaptive":
+            np.testing.assert_allclose(zeta["wide", 2], np.maximum(zeta["contact", 2], zeta["wide", 3]), rtol=1e-9,
+                                       atol=1e-12)
+        else:  # always on: no activation range
+            np.testing.assert_allclose(zeta["wide", 2], zeta["contact", 2], rtol=1e-12)
+            np.testing.assert_allclose(zeta["wide", 3], zeta["contact", 3], rtol=1e-12)
         if speed == 0.0:
-            np.testing.assert_allclose(space, flat * (1.0 - np.exp(-np.sum((x - goals) ** 2, axis=1)
-                                                                    / (p.wait_gate * r) ** 2)), rtol=1e-9)
+            np.testing.assert_allclose(wait, 1.0 - np.exp(-np.sum((x - goals) ** 2, axis=1)
+                                                          / (wide.wait_gate * r) ** 2), rtol=1e-9)

@@ -53,9 +53,11 @@ the evidence):
 * risk, scale-free and N-free (the worst neighbour, not the mean):
       R_i = max_j −(ḣ_ij + α h_ij) / (r_i + r_j)²,  ḣ_ij = ∇h_ijᵀ(ū_i − ū_j),
   with ū the broadcast velocity low-pass filtered with time constant τ (less chatter, mechanism 3);
-* ``adaptive``: ζ_i = σ(t(R_i − c)) · max_j w_j^{1/λ} · gate, with w_j as above, λ the activation range and
-  gate = 1 − exp(−‖x_i − g_i‖² / (κ_g r_i)²): the risk switches the resolution on only near a neighbour, and
-  agents already at a crowded goal stop circulating;
+* ``adaptive``: ζ_i = σ(t(R_i − c)) · ω_i · gate, ω_i = max_j w_j^{1/λ} (3D), ω_i = max(w, waiting_i w^{1/λ}),
+  w = max_j w_j (2D), with w_j as above, λ the activation range, waiting_i the agent's own broadcast (give way) and
+  gate = 1 − exp(−‖x_i − g_i‖² / (κ_g r_i)²): the risk switches the resolution on only near a neighbour — from
+  the wide range w^{1/λ} only for an agent that waits, at contact range otherwise — and agents already at a crowded
+  goal stop circulating;
 * ``deadlock-resolution`` (always on, no risk switch): ζ_i = max_j w_j · gate, the analogue of the ψ(h) that weights
   Reis's auxiliary CBF;  ``clf-cbf``: ζ = 0;
 * only where it waits (3D): both ζ_i times the agent's own broadcast waiting_i (give way, above) — in 3D two agents
@@ -263,8 +265,11 @@ def rows(g, obs, i, qp):
     stall = _stall(np.sqrt(speed), ri, gate, g.gamma, g.stall_speed)
     # obstacles weigh in only where the agent stalls: beside a wall it slides towards its goal without the rotation
     wmax = max(w_agents, w_obstacles * stall)
-    if g.method == 2:
-        zeta = (indicator(R, g.c, g.steepness) if count > 0 else 0.0) * wmax ** (1.0 / g.activation_range) * gate
+    if g.method == 2:  # Eq. 20 with the proximity w^{1/λ}; in 2D the wide range only for an agent that waits
+        reach = wmax ** (1.0 / g.activation_range)
+        if d == 2:
+            reach = max(wmax, _waiting(g, obs, i, conf) * reach)
+        zeta = (indicator(R, g.c, g.steepness) if count > 0 else 0.0) * reach * gate
     elif g.method == 1:
         zeta = wmax * gate
     else:
