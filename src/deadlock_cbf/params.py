@@ -71,7 +71,8 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "wait_gate": ("κ_w", "-", "the waiting signal (give way, yield) is gated by 1 − exp(−‖x − g‖²/(κ_w r)²)"),
     "wait_pace": ("κ_p", "-", "in the open the waiting signal reads progress against νγ max(r, κ_p min(‖x − g‖, "
                   "2u_max/γ)) (its pace), where confined against νγr; 0: everywhere against νγr"),
-    "activation_range": ("λ", "-", "adaptive: ζ weighted by max_j exp(−max(h_ij/(r_i+r_j)², 0)/λ)"),
+    "activation_range": ("λ", "-", "adaptive: ζ weighted by max_j exp(−max(h_ij/(r_i+r_j)², 0)/λ) "
+                         "(2-D: for an agent that waits)"),
     "speed_factor": ("κ_u", "-", "speed bound ‖u‖∞ ≤ κ_u γ max(‖x − g‖, r) as QP rows"),
     "escape_angle": ("θ_esc", "rad", "a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
     "stall_speed": ("ν", "-", "stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
