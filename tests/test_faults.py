@@ -240,15 +240,17 @@ def test_noise_and_intruder_squeeze_stays_safe():
     robot heading straight to its goal; an agent is squeezed between it and a neighbour for ~60 steps (with fault seed
     4 and the waiting signal of before, agent 2 overlapped the intruder by 0.086 when the fallback relaxed every row
     alike, agent 1 by 0.047 with firm rows alone; with the pace-read waiting signal that squeeze is on fault seed 2).
-    It happens with the CBF rate of then, α = 1; with the default α = 3 the trial passes without one."""
+    It happens with the CBF rate of then, α = 1, and — since session 35's gate on the activation range, which turns
+    the agents later — with the default α = 3 too: in both the squeezed agent falls back and nobody overlaps."""
     from deadlock_cbf import preset
 
     faults = Faults(sensing_noise=0.02, noncooperative={3: "straight"}, seed=2)
-    for alpha, squeezed in ((1.0, True), (preset("roundabout").alpha, False)):
+    for alpha in (1.0, preset("roundabout").alpha):
         traj = simulate(builtin("circle-swap", 8).perturbed(4), Controller("adaptive", preset("roundabout").replace(
             margin=0.04, alpha=alpha)), steps=800, stop_when_settled=True, faults=faults)
         m = compute_metrics(traj)
-        assert (m["fallbacks"] > 0) == squeezed and m["collisions"] == 0, (alpha, m["min_separation"])
+        assert m["fallbacks"] > 0, alpha  # the squeeze this test is about happened
+        assert m["collisions"] == 0, (alpha, m["min_separation"])
         assert m["all_reached"]
 
 
