@@ -181,12 +181,11 @@ def angle(Q):
 
 
 def roundabout_alpha(p, obs):
-    """The CBF rate of each row (N, K): min(α, α_r) for an agent with robot limit rows (any nonzero row) or one that
-    senses a moving obstacle (every row of it), α otherwise."""
+    """The CBF rate of each row (N, K): min(α, α_r) against a moving obstacle and for an agent with robot limit rows
+    (any nonzero row), α otherwise."""
     limited = np.zeros(len(obs.x), dtype=bool) if obs.limit_A is None else np.any(obs.limit_A != 0, axis=(1, 2))
-    moving = obs.other_static & obs.mask & np.any(others_u(obs) != 0, axis=2)
-    limited = limited | moving.any(axis=1)
-    return np.where(limited[:, None], min(p.alpha, p.alpha_robot), p.alpha)
+    moving = obs.other_static & np.any(others_u(obs) != 0, axis=2)
+    return np.where(moving | limited[:, None], min(p.alpha, p.alpha_robot), p.alpha)
 
 
 def roundabout_risk(p, obs):

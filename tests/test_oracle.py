@@ -192,7 +192,7 @@ def test_waiting_reads_progress_against_the_pace_in_the_open_and_the_stall_speed
 @given(seed=st.integers(0, 10**6), n=st.integers(2, 6), d=st.sampled_from([2, 3]))
 def test_agents_with_robot_limits_use_their_own_cbf_rate(seed, n, d):
     """An agent with robot limit rows (a profile) has CBF rows and risk with α_r, the others with α, and every
-    row of an agent that senses a moving obstacle α_r (roundabout): kernel rows (all but the limit rows) equal the
+    agent's rows against a moving obstacle α_r (roundabout): kernel rows (all but the limit rows) equal the
     oracle's, and the CBF bounds differ between the two rates."""
     rng = np.random.default_rng(seed)
     x, g, r, Q, u = random_world(rng, n, d)
@@ -209,8 +209,7 @@ def test_agents_with_robot_limits_use_their_own_cbf_rate(seed, n, d):
     la = np.where(limited[:, None, None], rng.normal(size=(n, L, d)), 0.0)
     obs = dataclasses.replace(base, limit_A=la, limit_b=np.full((n, L), 50.0))
     ctl = Controller("adaptive", p)
-    still = dataclasses.replace(base, other_u=np.where(base.other_static[..., None], 0.0, base.other_u))
-    qk, qo, q1 = ctl.build(obs), oracle.build(p, "adaptive", obs), ctl.build(still)
+    qk, qo, q1 = ctl.build(obs), oracle.build(p, "adaptive", obs), ctl.build(base)
     m = qo.present
     np.testing.assert_allclose(qk.A[:, :m.shape[1]][m], qo.A[m], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(qk.b[:, :m.shape[1]][m], qo.b[m], rtol=1e-9, atol=1e-9)
@@ -218,35 +217,6 @@ def test_agents_with_robot_limits_use_their_own_cbf_rate(seed, n, d):
     lay = ctl.layout(obs.mask.shape[1], d)
     sensed = obs.mask[0]
     sensed = sensed & ~base.other_static[0]
-    if sensed.any():  # agent 0's CBF bounds W α_r h against W α h without its limits and with the obstacles still
-        ratio = qk.b[0, lay.cbf][sensed] / q1.b[0, lay.cbf][sensed]  # (h > 0 in random worlds)
+    if sensed.any():  # agent 0's CBF bounds W α_r h against W α h without its limits (h > 0 in random worlds)
+        ratio = qk.b[0, lay.cbf][sensed] / q1.b[0, lay.cbf][sensed]
         np.testing.assert_allclose(ratio, p.alpha_robot / p.alpha, rtol=1e-9)
-
-
-@settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 10**6), n=st.integers(2, 6), d=st.sampled_from([2, 3]))
-def test_an_agent_that_senses_a_moving_obstacle_keeps_the_robot_rate_on_every_row(seed, n, d):
-    """An agent that senses a moving obstacle (no limit rows) bounds every CBF row — against its neighbours too —
-    with α_r instead of α: it keeps the room an intruder may push it into. The agents that sense none keep α, and
-    the rows equal the oracle's."""
-    rng = np.random.default_rng(seed)
-    x, g, r, Q, u = random_world(rng, n, d)
-    p = random_params(rng, "roundabout")
-    ox = x[:1] + 3.0 * r[0]  # one obstacle near agent 0
-    still = observe(x, g, r, Q, u, ox, np.array([0.6]) * r[0])
-    movers = still.other_static & still.mask
-    obs = dataclasses.replace(still, other_u=np.where(movers[..., None], rng.normal(size=still.other_u.shape),
-                                                      still.other_u))
-    ctl = Controller("adaptive", p)
-    qk, q1, qo = ctl.build(obs), ctl.build(still), oracle.build(p, "adaptive", obs)
-    m = qo.present
-    np.testing.assert_allclose(qk.b[:, :m.shape[1]][m], qo.b[m], rtol=1e-9, atol=1e-9)
-    lay = ctl.layout(obs.mask.shape[1], d)
-    for i in range(n):
-        agents = obs.mask[i] & ~obs.other_static[i]
-        if not agents.any():
-            continue
-        ratio = qk.b[i, lay.cbf][agents] / q1.b[i, lay.cbf][agents]
-        want = p.alpha_robot / p.alpha if movers[i].any() else 1.0
-        np.testing.assert_allclose(ratio, want, rtol=1e-9, err_msg=f"agent {i}")
-    assert movers[0].any()  # agent 0 senses the obstacle 3 radii away

@@ -44,7 +44,7 @@ def test_dt_and_sensing_are_checked_against_the_rates():
     with pytest.raises(ScenarioError, match="set u_max <="):
         simulate(sc, Controller("adaptive", preset("paper").replace(sensing_radius=6.0)))
     with pytest.raises(ScenarioError, match="kappa_theta"):
-        simulate(Scenario(name="s", starts=sc.starts, goals=sc.goals, radii=sc.radii, dt=0.15), Controller())
+        simulate(Scenario(name="s", starts=sc.starts, goals=sc.goals, radii=sc.radii, dt=0.2), Controller())
     from deadlock_cbf.robots import RobotProfile
 
     robot = dataclasses.replace(sc, robot=RobotProfile("holonomic", v_max=1.0, a_max=1.0), dt=0.05)

@@ -77,7 +77,7 @@ PARAM_DOCS: dict[str, tuple[str, str, str]] = {
     "escape_angle": ("θ_esc", "rad", "a stalled agent may turn its goal up to θ_esc ≥ θ_max"),
     "stall_speed": ("ν", "-", "stalled means broadcast speed ≲ ν·γ·r (stall = exp(−(‖ū‖/(νγr))²))"),
     "alpha_robot": ("α_r", "1/s", "cap on the CBF rate α (Eq. 17, 20b) of an agent with a robot profile (limit rows: "
-                    "it must brake within them) and of an agent that senses a moving obstacle (it makes no room)"),
+                    "it must brake within them) and of every row against a moving obstacle (it makes no room)"),
     "detour_after": ("τ_d", "-", "an agent waiting (waiting > ½) for a net τ_d/γ seconds plans its route anew round "
                      "the agents at rest beside it (deadlock_cbf.detour; with route: geodesic, not clf-cbf); 0: never"),
     "route": ("-", "-", '"geodesic": where a static obstacle hides the goal, steer along the shortest path round the '
@@ -134,7 +134,7 @@ class Params:
     """
 
     gamma: float = 1.0
-    alpha: float = 6.0  # 3 before this version: docs/formulation.md, "Defaults and tuning rule"
+    alpha: float = 3.0
     beta: float = 1.0
     p: float = 4.0
     q: float = 2.5

@@ -134,13 +134,13 @@ class RoundaboutGains(NamedTuple):
     activation_range: float
     speed_factor: float
     track: bool  #: clf_mode "track"
-    alpha_robot: float  #: cap on α for an agent with robot limit rows or that senses a moving obstacle
+    alpha_robot: float  #: cap on α for an agent with robot limit rows and for its rows against moving obstacles
 
 
 @njit(cache=True, inline="always")
 def _neighbors(g, obs, i, alpha, hs, grads, rates, centroid, away, push, yv):
-    """Barrier terms into hs (K,), grads (K, d), each sensed row's CBF rate (agent i's rate ``alpha``,
-    :func:`_alpha`) into rates (K,); Σ_j w_j x_j into centroid (d,), Σ_{j obstacle} w_j (x_j − x_i) into
+    """Barrier terms into hs (K,), grads (K, d), each sensed row's CBF rate (agent i's rate ``alpha``, or
+    :func:`_pair_rate`) into rates (K,); Σ_j w_j x_j into centroid (d,), Σ_{j obstacle} w_j (x_j − x_i) into
     away (d,), Σ_{j agent} w_j waiting_j (x_i − x_j)/‖x_i − x_j‖ into push (d,) and the same sum over the agents
     ahead of i in the common order (π(x_j) > π(x_i)) into yv (d,).
 
@@ -168,7 +168,7 @@ def _neighbors(g, obs, i, alpha, hs, grads, rates, centroid, away, push, yv):
             continue
         count += 1
         hdot = barrier_rate(grads[j], obs.u_last[i], obs.other_u[i, j])
-        rates[j] = alpha
+        rates[j] = _pair_rate(g, obs, i, j, alpha)
         worst = max(worst, risk_term(hdot, hs[j], rates[j]) / (rsum * rsum))
         w = _proximity(hs[j], rsum)
         if obs.other_static[i, j]:
@@ -195,18 +195,20 @@ def _neighbors(g, obs, i, alpha, hs, grads, rates, centroid, away, push, yv):
 
 
 @njit(cache=True, inline="always")
+def _pair_rate(g, obs, i, j, alpha):
+    """The CBF rate of agent i's row against sensed other j: at most α_r against a moving obstacle (a mover, a robot
+    that does not cooperate, a pressed neighbour: it makes no room), else agent i's own rate ``alpha``."""
+    return min(alpha, g.alpha_robot) if obs.other_static[i, j] and moving(obs, i, j) else alpha
+
+
+@njit(cache=True, inline="always")
 def _alpha(g, obs, i):
-    """The CBF rate of agent i: at most α_r where it has robot limit rows (a profile: it brakes within its limits)
-    or senses a moving obstacle (a mover, a robot that does not cooperate, a pressed neighbour: its rows against
-    the agents beside it keep the room it may be pushed into — with α on them, neighbours packed round an agent an
-    intruder pressed, which then overlapped one of them; docs/formulation.md, *CBF rows*), else α."""
+    """The CBF rate of agent i: at most α_r where it has robot limit rows (a profile: it brakes within its limits),
+    else α."""
     for r in range(obs.limit_A.shape[1]):
         for c in range(obs.limit_A.shape[2]):
             if obs.limit_A[i, r, c] != 0.0:
                 return min(g.alpha, g.alpha_robot)
-    for j in range(obs.other_x.shape[1]):
-        if obs.mask[i, j] and obs.other_static[i, j] and moving(obs, i, j):
-            return min(g.alpha, g.alpha_robot)
     return g.alpha
 
 
