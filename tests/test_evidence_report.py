@@ -1,0 +1,49 @@
+"""``benchmarks/evidence.py``'s tables: a sweep with a parameter grid (benchmarks/rate.yaml) gets its variants side
+by side, each cell "home/runs, median s (× ORCA's median)"."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "evidence.py"
+sys.path.insert(0, str(SCRIPT.parent))
+spec = importlib.util.spec_from_file_location("evidence_script", SCRIPT)
+evidence = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+spec.loader.exec_module(evidence)  # type: ignore[union-attr]
+
+
+def _row(label: str, form: str, method: str, seed: int, time: float | None) -> dict:
+    return {"label": label, "formulation": form, "method": method, "seed": seed, "reached": time is not None,
+            "collisions": 0, "min_separation": 0.01, "time": time, "path_ratio": 1.1, "fallbacks": 0,
+            "zeta_switches": 2, "zeta_high_s": 0.5, "steps": 100, "budget": 3000, "zigzag": 0.0,
+            "free_flight": 10.0, "us_per_agent_step": 50.0, "wall_s": 1.0}
+
+
+def test_a_grids_variants_are_side_by_side_with_orca():
+    rows = [_row("gap N=3", "roundabout alpha=3.0", "adaptive", s, t) for s, t in ((1, 14.0), (2, 16.0), (3, None))]
+    rows += [_row("gap N=3", "roundabout alpha=6.0", "adaptive", s, t) for s, t in ((1, 12.0), (2, 13.0), (3, 11.0))]
+    rows += [_row("gap N=3", "peer", "orca", s, 10.0) for s in (1, 2, 3)]
+    table = evidence.aggregate(rows)
+    lines = evidence.by_variant(table)
+    assert lines[2] == "| case | adaptive, roundabout alpha=3.0 | adaptive, roundabout alpha=6.0 | ORCA |"
+    assert lines[4] == "| gap N=3 | 2/3, 15.0 s (1.5×) | 3/3, 12.0 s (1.2×) | 3/3, 10.0 s |"
+    text = evidence.markdown(table, evidence.efficiency(rows), rows, 1.0)
+    assert "(no run of the default formulation's names)" in text and lines[4] in text
+
+
+def test_the_suites_own_formulations_get_no_variant_table():
+    rows = [_row("gap N=3", "roundabout", m, 1, 14.0) for m in ("adaptive", "deadlock-resolution")]
+    rows.append(_row("gap N=3", "roundabout track", "adaptive", 1, 20.0))
+    table = evidence.aggregate(rows)
+    assert evidence.by_variant(table) == []
+    assert "| gap N=3 | 1/1, 14.0 s | 1/1, 14.0 s | – | 1/1, 20.0 s | – | – |" in evidence.markdown(
+        table, [], rows, 1.0)
+
+
+def test_the_rate_sweep_is_a_grid_over_alpha():
+    sweep = evidence.load(False, None, SCRIPT.parent / "rate.yaml")
+    variants = {t.variant for t in sweep.tasks if t.method != "orca"}
+    assert variants == {f"roundabout alpha={a}" for a in ("3.0", "6.0", "12.0")}
+    assert {t.label for t in sweep.tasks} >= {"gap N=3", "intersection N=12", "platoons N=18"}
