@@ -141,11 +141,16 @@ def side_by_side(table: dict) -> list[str]:
     return lines
 
 
+def _formulations(table: dict) -> list[str]:
+    """The formulations (variants) of the table's runs, in order of appearance."""
+    return list(dict.fromkeys(k.split(" | ")[1] for k in table))
+
+
 def by_variant(table: dict) -> list[str]:
     """Another sweep's variants (a parameter grid: "roundabout alpha=6.0") side by side, one row per case: each
     variant's methods and ORCA, as :func:`side_by_side`; no lines where the sweep has none."""
     keys = [k.split(" | ") for k in table]
-    variants = [v for v in dict.fromkeys(f for _, f, _ in keys) if v not in FORMULATIONS.values()]
+    variants = [v for v in _formulations(table) if v not in FORMULATIONS.values()]
     if not variants:
         return []
     methods = [m for m in reversed(METHODS) if any(f in variants and mm == m for _, f, mm in keys)]
@@ -161,8 +166,8 @@ def by_variant(table: dict) -> list[str]:
 
 def markdown(table: dict, eff: list[dict], rows: list[dict], wall: float) -> str:
     lines = ["Side by side (instances with every agent home, median time to goal of the slowest agent, × ORCA's):",
-             "", *(side_by_side(table) if any(f"| {f} |" in k for k in table for f in FORMULATIONS.values()
-                                                if f != "peer") else ["(no run of the default formulation's names)"]),
+             "", *(side_by_side(table) if set(_formulations(table)) & (set(FORMULATIONS.values()) - {"peer"})
+                   else ["(no run of the default formulation's names)"]),
              "", *by_variant(table), "Every case, formulation and method:", "",
              "| case | formulation | method | success | collisions | min sep. | time to goal (max / median, s) | "
              "path ratio | fallbacks | ζ switches | time ζ>½ (s) | zig-zag | vs free flight | µs/agent-step |",
