@@ -3,6 +3,7 @@ benchmarks/evidence.yaml by the sweep engine (deadlock_cbf.sweep).
 
     python benchmarks/evidence.py --out docs/evidence [--jobs 2] [--quick] [--work out/evidence-sweep]
     python benchmarks/evidence.py --sweep benchmarks/unseen.yaml --out docs/evidence/unseen --work out/unseen-sweep
+    python benchmarks/evidence.py --render docs/evidence/unseen/evidence.json   # the tables again, nothing run
 
 For every case it runs the symmetric start and seeded trials (``Scenario.perturbed``) up to a step budget, stops a
 run early once every agent is home or nothing moves (``stop_when_settled``), and reports success rate, collisions,
@@ -11,7 +12,9 @@ fallbacks, ζ switches, time with ζ > ½ and the zig-zag share (median over age
 the efficiency target: where plain ``clf-cbf`` brings every agent home, how much longer ``adaptive`` takes.  Writes
 ``evidence.json`` and ``evidence.md``.  Where ``pyrvo`` is installed (``pip install -e ".[peers]"``) every 2-D
 single-integrator case also runs with ORCA (:mod:`deadlock_cbf.peers`, formulation "peer"), and every row gives its
-slowest time to goal over the free-flight one (each agent alone) and the wall time per agent-step.
+slowest time to goal over the free-flight one (each agent alone) and the wall time per agent-step.  A method's time
+against ORCA's is paired: the median, over the instances on which both bring every agent home, of the ratio of
+their slowest agents' times (the issue's "on the same scenarios, where ORCA succeeds"), with how many instances.
 
 The sweep's folder (``--work``) keeps one result per run: an interrupted evidence run resumes where it stopped.
 """
@@ -68,6 +71,7 @@ def row_of(r: dict) -> dict:
 
 def aggregate(rows: list[dict]) -> dict:
     out: dict = {}
+    orca = {(r["label"], r["seed"]): r["time"] for r in rows if r["method"] == "orca" and r["time"] is not None}
     for r in rows:
         out.setdefault((r["label"], r["formulation"], r["method"]), []).append(r)
     table = {}
@@ -88,8 +92,17 @@ def aggregate(rows: list[dict]) -> dict:
             "vs_free_flight": _median([r["time"] / r["free_flight"] for r in rs
                                        if r["time"] is not None and r["free_flight"]]),
             "us_per_agent_step": float(np.median([r["us_per_agent_step"] for r in rs])),
+            **_vs_orca(rs, orca),
         }
     return table
+
+
+def _vs_orca(rs: list[dict], orca: dict) -> dict:
+    """The paired time against ORCA's of one case's runs ``rs``: the median over the instances (seeds) on which
+    both bring every agent home of time / ORCA's time, and their number (none for ORCA itself)."""
+    ratios = [r["time"] / orca[(r["label"], r["seed"])] for r in rs
+              if r["method"] != "orca" and r["time"] is not None and (r["label"], r["seed"]) in orca]
+    return {"vs_orca": _median(ratios), "vs_orca_n": len(ratios)}
 
 
 def _median(values: list[float]) -> float | None:
@@ -111,15 +124,15 @@ def efficiency(rows: list[dict]) -> list[dict]:
     return out
 
 
-def _cell(v: dict | None, orca: dict | None = None) -> str:
-    """"k/n, median s" of one method on one case (× ORCA's median where both have one; overlaps for ORCA)."""
+def _cell(v: dict | None) -> str:
+    """"k/n, median s" of one method on one case (× ORCA's, paired, on how many instances; overlaps for ORCA)."""
     if v is None:
         return "–"
     s = f"{v['success']}/{v['trials']}"
     if v["time_median_s"] is not None:
         s += f", {v['time_median_s']:.1f} s"
-        if orca is not None and orca["time_median_s"] is not None and orca is not v:
-            s += f" ({v['time_median_s'] / orca['time_median_s']:.1f}×)"
+        if v.get("vs_orca") is not None:
+            s += f" ({v['vs_orca']:.1f}× on {v['vs_orca_n']})"
     if v["collisions"]:
         s += f", {v['collisions']} overlapping pairs (deepest {-v['min_separation']:.2f})"
     return s
@@ -127,17 +140,16 @@ def _cell(v: dict | None, orca: dict | None = None) -> str:
 
 def side_by_side(table: dict) -> list[str]:
     """One row per case: the default formulation's three methods, its `track` variant and ORCA — instances with
-    every agent home, the median of the slowest agent's time to goal, and its ratio to ORCA's median."""
+    every agent home, the median of the slowest agent's time to goal, and its paired ratio to ORCA's."""
     cases = dict.fromkeys(k.split(" | ")[0] for k in table)
     lines = ["| case | adaptive | deadlock-resolution | clf-cbf | adaptive, `clf_mode: track` | ORCA | "
              "adaptive / deadlock-resolution, `route: none` |", "|---|---|---|---|---|---|---|"]
     for c in cases:
-        orca = table.get(f"{c} | peer | orca")
-        cells = [_cell(table.get(f"{c} | roundabout | {m}"), orca) for m in reversed(METHODS)]
+        cells = [_cell(table.get(f"{c} | roundabout | {m}")) for m in reversed(METHODS)]
         plain = [table.get(f"{c} | roundabout no route | {m}") for m in ("adaptive", "deadlock-resolution")]
-        unrouted = " / ".join(_cell(v, orca) for v in plain) if any(plain) else "–"
-        lines.append(f"| {c} | " + " | ".join([*cells, _cell(table.get(f"{c} | roundabout track | adaptive"), orca),
-                                                _cell(orca), unrouted]) + " |")
+        unrouted = " / ".join(_cell(v) for v in plain) if any(plain) else "–"
+        lines.append(f"| {c} | " + " | ".join([*cells, _cell(table.get(f"{c} | roundabout track | adaptive")),
+                                                _cell(table.get(f"{c} | peer | orca")), unrouted]) + " |")
     return lines
 
 
@@ -158,14 +170,17 @@ def by_variant(table: dict) -> list[str]:
     lines = ["By variant (as above):", "", "| case | " + " | ".join([*heads, "ORCA"]) + " |",
              "|---" * (len(heads) + 2) + "|"]
     for c in dict.fromkeys(k[0] for k in keys):
-        orca = table.get(f"{c} | peer | orca")
-        cells = [_cell(table.get(f"{c} | {v} | {m}"), orca) for v in variants for m in methods]
-        lines.append(f"| {c} | " + " | ".join([*cells, _cell(orca)]) + " |")
+        cells = [_cell(table.get(f"{c} | {v} | {m}")) for v in variants for m in methods]
+        lines.append(f"| {c} | " + " | ".join([*cells, _cell(table.get(f"{c} | peer | orca"))]) + " |")
     return [*lines, ""]
 
 
-def markdown(table: dict, eff: list[dict], rows: list[dict], wall: float) -> str:
-    lines = ["Side by side (instances with every agent home, median time to goal of the slowest agent, × ORCA's):",
+def markdown(table: dict, eff: list[dict], rows: list[dict], wall: float | None, rendered: bool = False) -> str:
+    """The tables of ``evidence.md``; ``wall``: the run's wall time [s] (None: not known), ``rendered``: written
+    again from an evidence.json (``--render``), nothing run."""
+    lines = ["Side by side (instances with every agent home, median time to goal of the slowest agent; × ORCA's: the "
+             "median over the instances on which both bring every agent home of the ratio of the two times, on that "
+             "many instances):",
              "", *(side_by_side(table) if set(_formulations(table)) & (set(FORMULATIONS.values()) - {"peer"})
                    else ["(no run of the default formulation's names)"]),
              "", *by_variant(table), "Every case, formulation and method:", "",
@@ -188,8 +203,10 @@ def markdown(table: dict, eff: list[dict], rows: list[dict], wall: float) -> str
         f = lambda v: "fails" if v is None else f"{v:.3f}"  # noqa: E731
         lines.append(f"| {e['case']} | {e['seed']} | {e['clf_cbf_s']:.2f} | {f(e['adaptive'])} | "
                      f"{f(e['deadlock-resolution'])} |")
-    lines += ["", f"Simulation time summed over the runs: {sum(r['wall_s'] for r in rows):.0f} s (this invocation: "
-              f"{wall:.0f} s of wall time; runs already in the sweep folder are reused)."]
+    took = "" if wall is None else f"{wall:.0f} s of wall time"
+    how = (f"re-rendered from evidence.json, nothing run{'; the run: ' + took if took else ''}" if rendered else
+           f"this invocation: {took}; runs already in the sweep folder are reused")
+    lines += ["", f"Simulation time summed over the runs: {sum(r['wall_s'] for r in rows):.0f} s ({how})."]
     return "\n".join(lines) + "\n"
 
 
@@ -202,7 +219,12 @@ def main() -> None:
     ap.add_argument("--only", default=None, help="run only the cases whose label contains this text")
     ap.add_argument("--sweep", type=Path, default=SWEEP,
                     help="another sweep file of the same shape, e.g. benchmarks/unseen.yaml (give it its own --work)")
+    ap.add_argument("--render", type=Path, default=None, metavar="EVIDENCE_JSON",
+                    help="write the tables of an evidence.json again from its rows, beside it; nothing is run")
     args = ap.parse_args()
+    if args.render is not None:
+        render(args.render, ap)
+        return
     if not args.sweep.is_file():
         ap.error(f"--sweep {args.sweep}: no such file; give a sweep file such as benchmarks/unseen.yaml")
     sweep = load(args.quick, args.only, args.sweep)
@@ -213,13 +235,29 @@ def main() -> None:
     order = {label: i for i, label in enumerate(dict.fromkeys(t.label for t in sweep.tasks))}
     forms = list(dict.fromkeys([*FORMULATIONS.values(), *(r["formulation"] for r in rows)]))  # another sweep's last
     rows.sort(key=lambda r: (order[r["label"]], forms.index(r["formulation"]), [*METHODS, "orca"].index(r["method"])))
-    table, eff = aggregate(rows), efficiency(rows)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "evidence.json").write_text(json.dumps({"rows": rows, "table": table, "efficiency": eff}, indent=1) + "\n")
-    (out / "evidence.md").write_text(markdown(table, eff, rows, wall))
-    print(markdown(table, eff, rows, wall))
+    write(Path(args.out), rows, wall)
     print(f"evidence: {len(rows)} runs in {wall:.0f} s", file=sys.stderr)
+
+
+def write(out: Path, rows: list[dict], wall: float | None, rendered: bool = False) -> None:
+    """``evidence.json`` and ``evidence.md`` of ``rows`` into the folder ``out`` (``wall``: the run's wall time [s])."""
+    table, eff = aggregate(rows), efficiency(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    text = markdown(table, eff, rows, wall, rendered)
+    (out / "evidence.json").write_text(json.dumps({"rows": rows, "table": table, "efficiency": eff, "wall_s": wall},
+                                                  indent=1) + "\n")
+    (out / "evidence.md").write_text(text)
+    print(text)
+
+
+def render(path: Path, ap: argparse.ArgumentParser) -> None:
+    """The tables of the evidence.json ``path`` written again from its rows (``--render``)."""
+    try:
+        data = json.loads(path.read_text())
+        rows, wall = data["rows"], data.get("wall_s")
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+        ap.error(f"--render {path}: not a readable evidence.json with rows ({e!r}); give one that evidence.py wrote")
+    write(path.parent, rows, wall, rendered=True)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,16 @@
 """``benchmarks/evidence.py``'s tables: a sweep with a parameter grid (benchmarks/rate.yaml) gets its variants side
-by side, each cell "home/runs, median s (× ORCA's median)"."""
+by side, each cell "home/runs, median s (× ORCA's, paired, on how many instances)"; ``--render`` writes the tables of
+an evidence.json again without running anything."""
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
+import json
 import sys
 from pathlib import Path
+
+import pytest
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "evidence.py"
 sys.path.insert(0, str(SCRIPT.parent))
@@ -28,7 +33,7 @@ def test_a_grids_variants_are_side_by_side_with_orca():
     table = evidence.aggregate(rows)
     lines = evidence.by_variant(table)
     assert lines[2] == "| case | adaptive, roundabout alpha=3.0 | adaptive, roundabout alpha=6.0 | ORCA |"
-    assert lines[4] == "| gap N=3 | 2/3, 15.0 s (1.5×) | 3/3, 12.0 s (1.2×) | 3/3, 10.0 s |"
+    assert lines[4] == "| gap N=3 | 2/3, 15.0 s (1.5× on 2) | 3/3, 12.0 s (1.2× on 3) | 3/3, 10.0 s |"
     text = evidence.markdown(table, evidence.efficiency(rows), rows, 1.0)
     assert "(no run of the default formulation's names)" in text and lines[4] in text
 
@@ -47,3 +52,36 @@ def test_the_rate_sweep_is_a_grid_over_alpha():
     variants = {t.variant for t in sweep.tasks if t.method != "orca"}
     assert variants == {f"roundabout alpha={a}" for a in ("3.0", "6.0", "12.0")}
     assert {t.label for t in sweep.tasks} >= {"gap N=3", "intersection N=12", "platoons N=18"}
+
+
+def _paired_rows() -> list[dict]:
+    ours = [_row("gap N=6", "roundabout", "adaptive", s, t) for s, t in ((1, 10.0), (2, 30.0), (3, 12.0), (4, None))]
+    return ours + [_row("gap N=6", "peer", "orca", s, t) for s, t in ((1, 10.0), (2, None), (3, 4.0), (4, 5.0))]
+
+
+def test_the_time_against_orca_is_paired_on_the_instances_both_bring_home():
+    table = evidence.aggregate(_paired_rows())
+    v = table["gap N=6 | roundabout | adaptive"]
+    # instances 1 and 3: 10/10 and 12/4 — median 2.0 on 2 (the ratio of the medians would be 12/5 = 2.4)
+    assert (v["vs_orca"], v["vs_orca_n"]) == (2.0, 2)
+    assert table["gap N=6 | peer | orca"]["vs_orca"] is None
+    assert "| gap N=6 | 3/4, 12.0 s (2.0× on 2) | – | – | – | 3/4, 5.0 s | – |" in evidence.side_by_side(table)
+
+
+def test_render_writes_the_tables_again_from_an_evidence_json(tmp_path):
+    (tmp_path / "evidence.json").write_text(json.dumps({"rows": _paired_rows(), "table": {}, "efficiency": [],
+                                                         "wall_s": 12.0}))
+    evidence.render(tmp_path / "evidence.json", argparse.ArgumentParser())
+    text = (tmp_path / "evidence.md").read_text()
+    assert "(2.0× on 2)" in text and "re-rendered from evidence.json, nothing run; the run: 12 s of wall time" in text
+    assert json.loads((tmp_path / "evidence.json").read_text())["table"]["gap N=6 | roundabout | adaptive"][
+        "vs_orca_n"] == 2
+
+
+def test_render_refuses_a_file_that_is_not_an_evidence_json(tmp_path, capsys):
+    bad = tmp_path / "notes.json"
+    bad.write_text("[1, 2]")
+    with pytest.raises(SystemExit):
+        evidence.render(bad, argparse.ArgumentParser())
+    assert f"--render {bad}: not a readable evidence.json" in capsys.readouterr().err
+    assert not (tmp_path / "evidence.md").exists()
