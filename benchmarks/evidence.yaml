@@ -50,6 +50,8 @@ runs:
       - {builtin: far-lanes, agents: 3, label: far-lanes N=3, steps: 600}
       - {builtin: sphere-swap, agents: 6, label: sphere-swap N=6 (3D)}
       - {builtin: sphere-swap, agents: 12, label: sphere-swap N=12 (3D)}
+      - {builtin: sphere-swap, agents: 8, label: sphere-swap N=8 (3D)}
+      - {builtin: sphere-swap, agents: 20, label: sphere-swap N=20 (3D)}
       - {builtin: circle-swap, agents: 8, scale: 0.1, label: "circle N=8, metres (r = 0.2)"}
     seeds: [1, 2, 3, 4, 5]
   - {<<: *fixed, methods: [adaptive, deadlock-resolution, clf-cbf], params: {clf_mode: track}}
@@ -68,7 +70,11 @@ runs:
       - {builtin: dense-crowd, agents: 20, label: dense crowd N=20 (20 %)}
       - {builtin: dense-crowd, agents: 60, label: dense crowd N=60 (20 %)}
       - {builtin: dense-crowd, agents: 100, label: dense crowd N=100 (20 %)}
+      - {builtin: dense-crowd, agents: 40, density: 0.1, label: dense crowd N=40}
+      - {builtin: dense-crowd, agents: 40, density: 0.25, label: dense crowd N=40}
       - {builtin: mixed-crowd, agents: 40, label: mixed radii N=40 (15 %)}
+      - {builtin: mixed-circle, agents: 8, label: circle N=8 (mixed radii)}
+      - {builtin: mixed-circle, agents: 12, label: circle N=12 (mixed radii)}
       - {builtin: crowd-3d, agents: 30, label: 3D crowd N=30 (5 %)}
       - {builtin: fence, agents: 8, label: fence N=8 (goals behind a wall)}
       - {builtin: obstacle-field, agents: 20, label: obstacle field N=20 (posts and short walls)}

@@ -9,7 +9,8 @@ from deadlock_cbf import Controller, builtin, compute_metrics, preset, simulate
 from deadlock_cbf.errors import ScenarioError
 
 CLASSES = {"gap": (2, 7), "corridor": (2, 9), "bent-corridor": (3, 8), "intersection": (4, 12),
-           "dense-crowd": (10, 40), "mixed-crowd": (10, 30), "platoons": (2, 18), "crowd-3d": (5, 20),
+           "dense-crowd": (10, 40), "mixed-crowd": (10, 30), "mixed-circle": (2, 13), "platoons": (2, 18),
+           "crowd-3d": (5, 20),
            "fence": (2, 10), "obstacle-field": (6, 30)}
 
 
@@ -37,6 +38,8 @@ def test_class_errors():
         builtin("platoons", 5, 1)
     with pytest.raises(ScenarioError, match="even number"):
         builtin("fence", 3, 1)
+    with pytest.raises(ScenarioError, match="at least 2 agents"):
+        builtin("mixed-circle", 1, 1)
     with pytest.raises(ScenarioError, match="lower the density"):
         from deadlock_cbf.classes import dense_crowd
 
@@ -60,3 +63,12 @@ def test_queues_keep_their_order_round_the_bend(seed):
     east, north = slice(0, 4), slice(4, 7)
     assert list(np.argsort(-sc.starts[east, 0])) == list(np.argsort(-sc.goals[east, 1]))
     assert list(np.argsort(sc.starts[north, 1])) == list(np.argsort(sc.goals[north, 0]))
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_a_mixed_circle_swaps_antipodally_with_mixed_radii(seed):
+    sc = builtin("mixed-circle", 9, seed)
+    assert np.allclose(sc.goals, -sc.starts) and np.ptp(np.linalg.norm(sc.starts, axis=1)) < 1e-9
+    assert sc.radii.min() >= 0.4 and sc.radii.max() <= 1.0 and np.ptp(sc.radii) > 0.05
+    gaps = np.linalg.norm(sc.starts[:, None] - sc.starts[None], axis=-1) - sc.radii[:, None] - sc.radii[None]
+    assert gaps[~np.eye(9, dtype=bool)].min() >= 0.5 - 1e-9  # the ring fits the two largest discs side by side

@@ -290,6 +290,20 @@ def test_results_of_other_code_are_rerun_not_mixed_in(tmp_path, monkeypatch):
     assert pending(out, sweep.tasks) == []
 
 
+def test_a_relabelled_case_reuses_its_runs_under_the_new_label(tmp_path):
+    spec = {"scenarios": [{"builtin": "circle-swap", "agents": 3, "label": "three"}], "methods": ["clf-cbf"],
+            "seeds": [1], "steps": 20}
+    first = run_sweep(parse_sweep(spec), tmp_path / "o", progress=False)
+    spec["scenarios"][0]["label"] = "three on a circle"
+    sweep = parse_sweep(spec)
+    from deadlock_cbf.sweep.engine import pending
+
+    assert pending(tmp_path / "o", sweep.tasks) == []  # nothing to run again
+    again = run_sweep(sweep, tmp_path / "o", progress=False)
+    assert [r["label"] for r in first] == ["three"] and [r["label"] for r in again] == ["three on a circle"]
+    assert _stable(again) == [dict(r, label="three on a circle") for r in _stable(first)]
+
+
 def test_the_evidence_script_takes_a_sweep_of_another_shape(tmp_path):
     """``benchmarks/evidence.py --sweep`` on a sweep with a ``params`` variant and no free flight writes its tables
     (the variant under its own name) instead of failing after every task has run."""

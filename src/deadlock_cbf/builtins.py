@@ -165,6 +165,8 @@ BUILTINS: dict[str, Builtin] = {
     "dense-crowd": Builtin("random starts and goals at 20 % area fraction", classes.dense_crowd, 60, seeded=True),
     "mixed-crowd": Builtin("random crowd of radii 0.4-1.0 at 15 % area fraction", classes.mixed_crowd, 40,
                            seeded=True),
+    "mixed-circle": Builtin("a circle swap with radii 0.4-1.0, antipodal goals", classes.mixed_circle, 8,
+                            seeded=True),
     "platoons": Builtin("two square platoons crossing at right angles", classes.platoons, 18, seeded=True),
     "fence": Builtin("N agents swapping sides of a long wall, round its one end", classes.fence, 8, seeded=True),
     "obstacle-field": Builtin("random starts and goals among posts and short walls", classes.obstacle_field, 20,

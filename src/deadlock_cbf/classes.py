@@ -15,8 +15,8 @@ from .errors import ScenarioError
 from .reachability import unreachable_goals
 from .scenarios import Scenario
 
-__all__ = ["gap", "corridor", "bent_corridor", "intersection", "dense_crowd", "mixed_crowd", "platoons", "crowd_3d",
-           "fence", "obstacle_field", "wall"]
+__all__ = ["gap", "corridor", "bent_corridor", "intersection", "dense_crowd", "mixed_crowd", "mixed_circle", "platoons",
+           "crowd_3d", "fence", "obstacle_field", "wall"]
 
 WALL_R = 0.5  #: radius of a wall disc
 WALL_STEP = 0.6  #: spacing of wall discs along a wall
@@ -164,6 +164,22 @@ def dense_crowd(n: int, seed: int | None = None, fraction: float = 0.2) -> Scena
 def mixed_crowd(n: int, seed: int | None = None) -> Scenario:
     """A random crowd of radii 0.4–1.0 at an area fraction of 15 %."""
     return _crowd("mixed-crowd", _rng(None if seed is None else seed + 7).uniform(0.4, 1.0, n), 0.15, seed)
+
+
+def mixed_circle(n: int, seed: int | None = None) -> Scenario:
+    """A circle swap with mixed radii: N agents of radii 0.4–1.0 evenly on a circle, each bound for the antipodal
+    point.  The seed draws the radii and the ring's rotation; the circle's radius is the circle swap's max(10, N),
+    and at least 1.25/sin(π/N), so that two discs of the largest radius fit side by side on it with a gap of half a
+    radius."""
+    if n < 2:
+        raise ScenarioError(f"mixed-circle needs at least 2 agents. Got --agents {n}")
+    rng = _rng(seed)
+    radii = rng.uniform(0.4, 1.0, n)
+    ring = max(10.0, float(n), 1.25 / np.sin(np.pi / n))
+    angle = rng.uniform(0.0, 2.0 * np.pi) + 2.0 * np.pi * np.arange(n) / n
+    starts = ring * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    return Scenario(name="mixed-circle", starts=starts, goals=-starts, radii=radii, steps=3000, params=dict(PARAMS),
+                    description=f"{n} agents of radii 0.4-1.0 on a circle of radius {ring:.1f}, antipodal goals")
 
 
 def crowd_3d(n: int, seed: int | None = None) -> Scenario:

@@ -153,7 +153,7 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Executor | None = None, j
             f"{len(failed)} of {total} tasks failed (first: {first['label']}, {first['method']}, seed "
             f"{first['seed']}: {first['error']}); the {len(rows)} finished ones are kept in {str(out)!r} — fix the "
             f"cause and rerun the same command to run the failed ones again",
-            [rows[t.id] for t in sweep.tasks if t.id in rows], failed)
+            [_labelled(rows[t.id], t) for t in sweep.tasks if t.id in rows], failed)
     missing = [t.id for t in sweep.tasks if t.id not in rows]
     if missing:
         other = _code_of(out / "tasks" / f"{missing[0]}.json")
@@ -162,7 +162,13 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Executor | None = None, j
                              f"{code_fingerprint()}); install the same version on every worker and rerun")
         raise SweepError(f"{len(missing)} task(s) left no result in {str(out / 'tasks')!r} (e.g. {missing[0]}); "
                          f"is the folder shared with every worker?")
-    return [rows[t.id] for t in sweep.tasks]
+    return [_labelled(rows[t.id], t) for t in sweep.tasks]
+
+
+def _labelled(row: dict[str, Any], task: Task) -> dict[str, Any]:
+    """A finished task's row under the label the sweep file gives it now (the label names a run; it is not part of
+    what determines the result, :attr:`Task.key`, so a relabelled case reuses its runs)."""
+    return {**row, "label": task.label}
 
 
 def _code_of(path: Path) -> str | None:
