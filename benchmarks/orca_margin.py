@@ -22,24 +22,28 @@ import numpy as np
 import yaml
 from _report import write_report  # benchmarks/_report.py, beside this script
 
-from deadlock_cbf import builtin, compute_metrics
+from deadlock_cbf import compute_metrics
 from deadlock_cbf.peers import simulate_orca
+from deadlock_cbf.sweep.tasks import build_scenario
 
 HERE = Path(__file__).resolve().parent
 
 
-def seeded_classes() -> list[tuple[str, int, str]]:
-    """(builtin, N, label) of the suite's seeded 2-D single-integrator classes (benchmarks/evidence.yaml)."""
+def seeded_classes() -> list[tuple[str, int, str, float | None]]:
+    """(builtin, N, label, density) of the suite's seeded 2-D single-integrator classes (benchmarks/evidence.yaml),
+    the label as the suite's evidence file names the case (a density appended, as the sweep does)."""
     spec = yaml.safe_load((HERE / "evidence.yaml").read_text())
     block = next(b for b in spec["runs"] if any(s.get("builtin") == "dense-crowd" for s in b["scenarios"]))
-    return [(s["builtin"], s["agents"], s["label"]) for s in block["scenarios"] if s["builtin"] != "crowd-3d"]
+    return [(s["builtin"], s["agents"], s["label"] + (f" ({100 * s['density']:.0f} %)" if "density" in s else ""),
+             s.get("density")) for s in block["scenarios"] if s["builtin"] != "crowd-3d"]
 
 
-def orca_runs(name: str, n: int, seeds: list[int], margin: float) -> list[dict]:
-    """ORCA's metrics on each seeded instance, with radius margin ``margin``."""
+def orca_runs(name: str, n: int, seeds: list[int], margin: float, density: float | None = None) -> list[dict]:
+    """ORCA's metrics on each seeded instance (a class's ``density`` as the sweep sets it), with radius margin
+    ``margin``."""
     out = []
     for seed in seeds:
-        sc = builtin(name, n, seed)
+        sc = build_scenario({"builtin": name, "agents": n, **({} if density is None else {"density": density})}, seed)
         m = compute_metrics(simulate_orca(sc, radius_margin=margin))
         home = bool(m["all_reached"])
         out.append({"home": home, "time": max(m["time_to_goal"]) if home else None, "pairs": int(m["collisions"]),
@@ -59,25 +63,25 @@ def _cell(home: int, total: int, t: float | None, extra: str = "") -> str:
     return f"{home}/{total}" + ("" if t is None else f", {t:.1f} s") + extra
 
 
-def table(classes: list[tuple[str, int, str]], margins: list[float], seeds: list[int], evidence: Path,
+def table(classes: list[tuple[str, int, str, float | None]], margins: list[float], seeds: list[int], evidence: Path,
           jobs: int = 2) -> list[str]:
-    """The report's Markdown lines: a row per class (builtin, N, label), our two methods, then ORCA per margin
-    (``jobs`` worker processes; 1: in this process)."""
-    cases = [(name, n, margin) for name, n, _ in classes for margin in margins]
+    """The report's Markdown lines: a row per class (builtin, N, label, density), our two methods, then ORCA per
+    margin (``jobs`` worker processes; 1: in this process)."""
+    cases = [(name, n, margin, density) for name, n, _, density in classes for margin in margins]
     if jobs > 1:
         with ProcessPoolExecutor(jobs) as pool:
-            done = dict(zip(cases, pool.map(orca_runs, *zip(*((c[0], c[1], seeds, c[2]) for c in cases)))))
+            done = dict(zip(cases, pool.map(orca_runs, *zip(*((c[0], c[1], seeds, c[2], c[3]) for c in cases)))))
     else:
-        done = {c: orca_runs(c[0], c[1], seeds, c[2]) for c in cases}
+        done = {c: orca_runs(c[0], c[1], seeds, c[2], c[3]) for c in cases}
     print(f"orca_margin: {len(done)} cases run", file=sys.stderr)
     head = ["class", "adaptive", "deadlock-resolution", *(f"ORCA, m = {m:g}" for m in margins)]
     lines = ["Home / runs, median time to goal of the slowest agent over the runs home; ORCA: pairs of discs that "
              "overlapped, deepest overlap in radii (instances " + ", ".join(map(str, seeds)) + "):", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for name, n, label in classes:
+    for name, n, label, density in classes:
         cells = [_cell(*ours(evidence, label, method)) for method in ("adaptive", "deadlock-resolution")]
         for margin in margins:
-            runs = done[(name, n, margin)]
+            runs = done[(name, n, margin, density)]
             times = [r["time"] for r in runs if r["home"]]
             pairs, deepest = sum(r["pairs"] for r in runs), max(r["deepest"] for r in runs)
             extra = f"; {pairs} pairs, {deepest:.2f}" if pairs else "; none overlap"

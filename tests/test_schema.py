@@ -64,6 +64,14 @@ def test_what_the_schema_rejects_the_loader_rejects(doc):
 SWEEP_SCHEMA = json.loads((ROOT / "docs" / "schema" / "sweep.schema.json").read_text())
 
 
+def _builtin_enums(node: object) -> list[list[str]]:
+    """Every ``builtin`` enum of a schema, wherever it is written."""
+    if isinstance(node, dict):
+        found = [node["builtin"]["enum"]] if isinstance(node.get("builtin"), dict) and "enum" in node["builtin"] else []
+        return found + [e for v in node.values() for e in _builtin_enums(v)]
+    return [e for v in node for e in _builtin_enums(v)] if isinstance(node, list) else []
+
+
 def test_sweep_schema_has_the_parsers_keys_and_validates_the_shipped_sweeps():
     from deadlock_cbf.sweep.spec import _BLOCK, _SCENARIO, _TOP
 
@@ -72,6 +80,7 @@ def test_sweep_schema_has_the_parsers_keys_and_validates_the_shipped_sweeps():
     assert set(SWEEP_SCHEMA["$defs"]["block"]["properties"]) == _BLOCK
     assert set(SWEEP_SCHEMA["$defs"]["scenario"]["properties"]) == _SCENARIO
     assert SWEEP_SCHEMA["$defs"]["scenario"]["properties"]["builtin"]["enum"] == sorted(BUILTINS)
+    assert all(e == sorted(BUILTINS) for e in _builtin_enums(SWEEP_SCHEMA))  # every copy of the list, not one
     validator = jsonschema.Draft202012Validator(SWEEP_SCHEMA)
     for path in (ROOT / "examples" / "sweep.yaml", ROOT / "benchmarks" / "evidence.yaml",
                  ROOT / "benchmarks" / "unseen.yaml", ROOT / "benchmarks" / "campaign.yaml",
