@@ -24,18 +24,20 @@ from _report import write_report  # benchmarks/_report.py, beside this script
 
 from deadlock_cbf import compute_metrics
 from deadlock_cbf.peers import simulate_orca
+from deadlock_cbf.sweep import parse_sweep
 from deadlock_cbf.sweep.tasks import build_scenario
 
 HERE = Path(__file__).resolve().parent
 
 
 def seeded_classes() -> list[tuple[str, int, str, float | None]]:
-    """(builtin, N, label, density) of the suite's seeded 2-D single-integrator classes (benchmarks/evidence.yaml),
-    the label as the suite's evidence file names the case (a density appended, as the sweep does)."""
+    """(builtin, N, label, density) of the suite's seeded 2-D single-integrator classes (benchmarks/evidence.yaml):
+    the classes block's ORCA tasks as the sweep expands them, so the labels are the evidence file's."""
     spec = yaml.safe_load((HERE / "evidence.yaml").read_text())
     block = next(b for b in spec["runs"] if any(s.get("builtin") == "dense-crowd" for s in b["scenarios"]))
-    return [(s["builtin"], s["agents"], s["label"] + (f" ({100 * s['density']:.0f} %)" if "density" in s else ""),
-             s.get("density")) for s in block["scenarios"] if s["builtin"] != "crowd-3d"]
+    tasks = parse_sweep({"runs": [dict(block, methods=["orca"])]}, base=HERE).tasks  # ORCA: 2-D single integrators
+    cases = {t.label: (t.scenario["builtin"], t.scenario["agents"], t.label, t.scenario.get("density")) for t in tasks}
+    return list(cases.values())
 
 
 def orca_runs(name: str, n: int, seeds: list[int], margin: float, density: float | None = None) -> list[dict]:
