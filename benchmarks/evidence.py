@@ -8,7 +8,8 @@ benchmarks/evidence.yaml by the sweep engine (deadlock_cbf.sweep).
 For every case it runs the symmetric start and seeded trials (``Scenario.perturbed``) up to a step budget, stops a
 run early once every agent is home or nothing moves (``stop_when_settled``), and reports success rate, collisions,
 time to goal (slowest agent, worst trial), path ratio (path length / straight line, mean over agents and trials),
-fallbacks, ζ switches, time with ζ > ½ and the zig-zag share (median over agents, then trials).  It also checks
+fallbacks, ζ switches (per run, and per agent and second), time with ζ > ½ and the zig-zag share (median over
+agents, then trials).  It also checks
 the efficiency target: where plain ``clf-cbf`` brings every agent home, how much longer ``adaptive`` takes.  Writes
 ``evidence.json`` and ``evidence.md``.  Where ``pyrvo`` is installed (``pip install -e ".[peers]"``) every 2-D
 single-integrator case also runs with ORCA (:mod:`deadlock_cbf.peers`, formulation "peer"), and every row gives its
@@ -64,9 +65,9 @@ def row_of(r: dict) -> dict:
     return {"label": r["label"], "formulation": FORMULATIONS.get(r["variant"], r["variant"]), "method": r["method"],
             "seed": r["seed"], "reached": r["reached"], "collisions": r["collisions"],
             "min_separation": r["min_separation"], "time": r["time_s"], "path_ratio": r["path_ratio"],
-            "fallbacks": r["fallbacks"], "zeta_switches": r["zeta_switches"], "zeta_high_s": r["zeta_high_s"],
-            "steps": r["steps"], "budget": r["budget"], "zigzag": r["zigzag"], "free_flight": r.get("free_flight_s"),
-            "us_per_agent_step": r["us_per_agent_step"], "wall_s": r["wall_s"]}
+            "fallbacks": r["fallbacks"], "zeta_switches": r["zeta_switches"], "zeta_switch_rate": r["zeta_switch_rate"],
+            "zeta_high_s": r["zeta_high_s"], "steps": r["steps"], "budget": r["budget"], "zigzag": r["zigzag"],
+            "free_flight": r.get("free_flight_s"), "us_per_agent_step": r["us_per_agent_step"], "wall_s": r["wall_s"]}
 
 
 def aggregate(rows: list[dict]) -> dict:
@@ -86,6 +87,7 @@ def aggregate(rows: list[dict]) -> dict:
             "path_ratio": float(np.mean([r["path_ratio"] for r in rs])),
             "fallbacks": sum(r["fallbacks"] for r in rs),
             "zeta_switches_mean": float(np.mean([r["zeta_switches"] for r in rs])),
+            "zeta_switch_rate_mean": _mean([r.get("zeta_switch_rate") for r in rs]),
             "zeta_high_s_mean": float(np.mean([r["zeta_high_s"] for r in rs])),
             "budget_steps": rs[0]["budget"],
             "zigzag_median": float(np.median([r["zigzag"] for r in rs])),
@@ -107,6 +109,16 @@ def _vs_orca(rs: list[dict], orca: dict) -> dict:
 
 def _median(values: list[float]) -> float | None:
     return float(np.median(values)) if values else None
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    """``value`` formatted by ``spec``, "—" for None."""
+    return "—" if value is None else format(value, spec)
+
+
+def _mean(values: list[float | None]) -> float | None:
+    """The mean of ``values``, None where one is missing (an evidence file written before the field)."""
+    return None if any(v is None for v in values) else float(np.mean(values))
 
 
 def efficiency(rows: list[dict]) -> list[dict]:
@@ -185,15 +197,17 @@ def markdown(table: dict, eff: list[dict], rows: list[dict], wall: float | None,
                    else ["(no run of the default formulation's names)"]),
              "", *by_variant(table), "Every case, formulation and method:", "",
              "| case | formulation | method | success | collisions | min sep. | time to goal (max / median, s) | "
-             "path ratio | fallbacks | ζ switches | time ζ>½ (s) | zig-zag | vs free flight | µs/agent-step |",
-             "|---" * 14 + "|"]
+             "path ratio | fallbacks | ζ switches | ζ switches /agent/s | time ζ>½ (s) | zig-zag | vs free flight | "
+             "µs/agent-step |",
+             "|---" * 15 + "|"]
     for key, v in table.items():
         label, form, method = key.split(" | ")
         t = "—" if v["time_max_s"] is None else f"{v['time_max_s']:.1f} / {v['time_median_s']:.1f}"
         lines.append(f"| {label} | {form} | {method} | {v['success']}/{v['trials']} | {v['collisions']} | "
                      f"{v['min_separation']:.3g} | {t} | {v['path_ratio']:.2f} | {v['fallbacks']} | "
-                     f"{v['zeta_switches_mean']:.1f} | {v['zeta_high_s_mean']:.1f} | {v['zigzag_median']:.3f} | "
-                     f"{'—' if v['vs_free_flight'] is None else format(v['vs_free_flight'], '.2f')} | "
+                     f"{v['zeta_switches_mean']:.1f} | {_fmt(v.get('zeta_switch_rate_mean'), '.2f')} | "
+                     f"{v['zeta_high_s_mean']:.1f} | {v['zigzag_median']:.3f} | "
+                     f"{_fmt(v['vs_free_flight'], '.2f')} | "
                      f"{v['us_per_agent_step']:.1f} |")
     lines += ["", "Efficiency where plain `clf-cbf` (default formulation) brings every agent home — time of the "
               "slowest agent relative to `clf-cbf`:", "",

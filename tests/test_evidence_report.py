@@ -85,3 +85,13 @@ def test_render_refuses_a_file_that_is_not_an_evidence_json(tmp_path, capsys):
         evidence.render(bad, argparse.ArgumentParser())
     assert f"--render {bad}: not a readable evidence.json" in capsys.readouterr().err
     assert not (tmp_path / "evidence.md").exists()
+
+
+def test_zeta_switches_per_agent_and_second_are_a_column_and_a_dash_where_a_file_predates_them():
+    rows = [{**_row("gap N=3", "roundabout", "adaptive", s, 14.0), "zeta_switch_rate": rate}
+            for s, rate in ((1, 0.2), (2, 0.3))]
+    text = evidence.markdown(evidence.aggregate(rows), [], rows, 1.0)
+    assert "| fallbacks | ζ switches | ζ switches /agent/s | time ζ>½ (s) |" in text
+    assert "| 0 | 2.0 | 0.25 | 0.5 |" in text
+    old = [_row("gap N=3", "roundabout", "adaptive", 1, 14.0)]  # an evidence.json written before the field
+    assert "| 0 | 2.0 | — | 0.5 |" in evidence.markdown(evidence.aggregate(old), [], old, 1.0)

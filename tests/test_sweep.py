@@ -71,6 +71,32 @@ def test_a_task_gives_what_a_direct_run_gives():
     assert row["reached"] == m["all_reached"] and row["steps"] == m["steps"]
 
 
+def test_zeta_switches_per_agent_and_second_count_every_crossing_of_a_half():
+    """The issue's "ζ switches per agent per second": every crossing of ζ_i = ½ by any agent, over N × the run's
+    duration — counted here agent by agent, on a run with dt ≠ 0.05 s that stops before its budget."""
+    import dataclasses
+
+    sc = dataclasses.replace(builtin("circle-swap", 5, 3), dt=0.04)
+    traj = simulate(sc, Controller("adaptive", preset("roundabout")), steps=700, stop_when_settled=True)
+    m = compute_metrics(traj)
+    zeta = np.asarray(traj.zeta)
+    crossings = sum(int((zeta[k, i] > 0.5) != (zeta[k + 1, i] > 0.5))
+                    for i in range(sc.n_agents) for k in range(zeta.shape[0] - 1))
+    assert m["all_reached"] and 0 < traj.steps < 700 and crossings > 0
+    assert m["zeta_switches"] == crossings
+    assert m["zeta_switch_rate"] == pytest.approx(crossings / (5 * traj.steps * 0.04), rel=1e-12)
+    from deadlock_cbf.sweep.summary import summarize
+    from deadlock_cbf.sweep.tasks import run_tasks
+
+    spec = {"runs": [{"scenarios": [{"builtin": "circle-swap", "agents": 4}], "methods": ["adaptive"], "trials": 2,
+                      "steps": 300}]}
+    rows = run_tasks(list(parse_sweep(spec).tasks), None)
+    assert all(r["zeta_switches"] > 0 for r in rows)
+    assert [r["zeta_switch_rate"] for r in rows] == [
+        pytest.approx(r["zeta_switches"] / (4 * r["steps"] * 0.05), rel=1e-12) for r in rows]
+    assert summarize(rows)[0]["zeta_switch_rate_mean"] == pytest.approx(np.mean([r["zeta_switch_rate"] for r in rows]))
+
+
 def test_batched_trials_equal_the_same_trials_alone(tmp_path):
     spec = {"runs": [{"scenarios": [{"builtin": "circle-swap", "agents": 4}], "methods": ["adaptive"],
                       "trials": 3, "steps": 400, "stop_when_settled": False}]}

@@ -12,7 +12,8 @@
   ``"timed out"`` — not every agent arrived but they were still making progress when the run ended (give it more
   steps); ``outcome_reason`` says it in words.
 * ``path_ratio``: path length over straight-line start–goal distance per agent; ``zeta_switches``: number of times
-  ζ_i crosses ½, summed over agents; ``time_zeta_high_s``: time with ζ_i > ½, averaged over agents.
+  ζ_i crosses ½, summed over agents; ``zeta_switch_rate``: those crossings per agent and second of the run [1/s]
+  (comparable across sizes and run lengths); ``time_zeta_high_s``: time with ζ_i > ½, averaged over agents.
 * ``smoothness``: per-agent speed and turn-rate extremes, command rates, ω sign changes per second and the
   zig-zag share (:mod:`deadlock_cbf.smoothness`).
 """
@@ -146,6 +147,7 @@ def compute_metrics(traj: Trajectory, **meta: Any) -> dict[str, Any]:
         "fallbacks": int(traj.fallback.sum()),
         "path_ratio": (path / np.where(straight > 0, straight, np.nan)).tolist(),
         "zeta_switches": switches,
+        "zeta_switch_rate": switches / (sc.n_agents * traj.steps * sc.dt) if traj.steps else 0.0,
         "time_zeta_high_s": float(high.sum(axis=0).mean() * sc.dt),
         "wall_time_s": traj.wall_time_s,
         "warmup_s": traj.warmup_s,

@@ -25,7 +25,7 @@ __all__ = ["summarize", "write_summary", "COLUMNS"]
 COLUMNS = ("family", "label", "agents", "variant", "method", "trials", "successes", "success_rate",
            "time_median_s", "time_min_s", "time_max_s", "time_p10_s", "time_p90_s", "mean_time_median_s",
            "vs_free_flight_median", "collisions", "min_separation", "fallbacks", "zeta_switches_mean",
-           "us_per_agent_step_median")
+           "zeta_switch_rate_mean", "us_per_agent_step_median")
 
 
 def summarize(rows: Sequence[dict[str, Any]], families: dict[str, str] | None = None) -> list[dict[str, Any]]:
@@ -50,6 +50,7 @@ def summarize(rows: Sequence[dict[str, Any]], families: dict[str, str] | None = 
             "min_separation": min(r["min_separation"] for r in rs),
             "fallbacks": sum(r["fallbacks"] for r in rs),
             "zeta_switches_mean": float(np.mean([r["zeta_switches"] for r in rs])),
+            "zeta_switch_rate_mean": float(np.mean([r["zeta_switch_rate"] for r in rs])),
             "us_per_agent_step_median": float(np.median([r["us_per_agent_step"] for r in rs])),
         })
     return out

@@ -25,7 +25,7 @@ from .spec import DENSITY_CLASSES, Task
 __all__ = ["build_scenario", "run_tasks", "result_row", "write_atomic", "code_fingerprint"]
 
 #: bumped when a result row changes meaning (a rerun of an older sweep folder refuses to mix the two)
-RESULT_VERSION = 1
+RESULT_VERSION = 2
 
 
 @functools.lru_cache(maxsize=1)
@@ -137,7 +137,8 @@ def result_row(task: Task, traj: Any) -> dict[str, Any]:
         "mean_time_s": float(np.mean(done)) if len(done) == n else None,
         "final_distance_mean": m["mean_final_distance"],
         "path_ratio": float(np.nanmean(np.array(m["path_ratio"], dtype=float))),
-        "fallbacks": m["fallbacks"], "zeta_switches": m["zeta_switches"], "zeta_high_s": m["time_zeta_high_s"],
+        "fallbacks": m["fallbacks"], "zeta_switches": m["zeta_switches"], "zeta_switch_rate": m["zeta_switch_rate"],
+        "zeta_high_s": m["time_zeta_high_s"],
         "zigzag": float(np.median(zz)) if zz else 0.0, "steps": m["steps"],
         "wall_s": traj.wall_time_s, "us_per_agent_step": 1e6 * traj.wall_time_s / max(1, traj.steps * n),
     }
