@@ -7,10 +7,10 @@ benchmarks/evidence.yaml by the sweep engine (deadlock_cbf.sweep).
 
 For every case it runs the symmetric start and seeded trials (``Scenario.perturbed``) up to a step budget, stops a
 run early once every agent is home or nothing moves (``stop_when_settled``), and reports success rate, collisions,
-time to goal (slowest agent, worst trial), path ratio (path length / straight line, mean over agents and trials),
-fallbacks, ζ switches (per run, and per agent and second), time with ζ > ½ and the zig-zag share (median over
-agents, then trials).  It also checks
-the efficiency target: where plain ``clf-cbf`` brings every agent home, how much longer ``adaptive`` takes.  Writes
+time to goal (slowest agent, worst trial; every agent's mean, median over trials), path ratio (path length /
+straight line, mean over agents and trials), fallbacks, ζ switches (per run, and per agent and second), time with
+ζ > ½ and the zig-zag share (median over agents, then trials).  It also checks the efficiency target: where plain
+``clf-cbf`` brings every agent home, how much longer ``adaptive`` takes.  Writes
 ``evidence.json`` and ``evidence.md``.  Where ``pyrvo`` is installed (``pip install -e ".[peers]"``) every 2-D
 single-integrator case also runs with ORCA (:mod:`deadlock_cbf.peers`, formulation "peer"), and every row gives its
 slowest time to goal over the free-flight one (each agent alone) and the wall time per agent-step.  A method's time
@@ -64,7 +64,8 @@ def row_of(r: dict) -> dict:
     the row has none)."""
     return {"label": r["label"], "formulation": FORMULATIONS.get(r["variant"], r["variant"]), "method": r["method"],
             "seed": r["seed"], "reached": r["reached"], "collisions": r["collisions"],
-            "min_separation": r["min_separation"], "time": r["time_s"], "path_ratio": r["path_ratio"],
+            "min_separation": r["min_separation"], "time": r["time_s"], "mean_time": r["mean_time_s"],
+            "path_ratio": r["path_ratio"],
             "fallbacks": r["fallbacks"], "zeta_switches": r["zeta_switches"], "zeta_switch_rate": r["zeta_switch_rate"],
             "zeta_high_s": r["zeta_high_s"], "steps": r["steps"], "budget": r["budget"], "zigzag": r["zigzag"],
             "free_flight": r.get("free_flight_s"), "us_per_agent_step": r["us_per_agent_step"], "wall_s": r["wall_s"]}
@@ -84,6 +85,7 @@ def aggregate(rows: list[dict]) -> dict:
             "min_separation": min(r["min_separation"] for r in rs),
             "time_max_s": max(times) if times else None,
             "time_median_s": float(np.median(times)) if times else None,
+            "mean_time_median_s": _median_mean_time(rs),
             "path_ratio": float(np.mean([r["path_ratio"] for r in rs])),
             "fallbacks": sum(r["fallbacks"] for r in rs),
             "zeta_switches_mean": float(np.mean([r["zeta_switches"] for r in rs])),
@@ -109,6 +111,14 @@ def _vs_orca(rs: list[dict], orca: dict) -> dict:
 
 def _median(values: list[float]) -> float | None:
     return float(np.median(values)) if values else None
+
+
+def _median_mean_time(rs: list[dict]) -> float | None:
+    """The median over the runs ``rs`` with every agent home of their agents' mean time to goal [s]; None where
+    none is home, or where a run predates the field (an evidence file written before it)."""
+    if any("mean_time" not in r for r in rs):
+        return None
+    return _median([r["mean_time"] for r in rs if r["mean_time"] is not None])
 
 
 def _fmt(value: float | None, spec: str) -> str:
@@ -197,14 +207,15 @@ def markdown(table: dict, eff: list[dict], rows: list[dict], wall: float | None,
                    else ["(no run of the default formulation's names)"]),
              "", *by_variant(table), "Every case, formulation and method:", "",
              "| case | formulation | method | success | collisions | min sep. | time to goal (max / median, s) | "
-             "path ratio | fallbacks | ζ switches | ζ switches /agent/s | time ζ>½ (s) | zig-zag | vs free flight | "
-             "µs/agent-step |",
-             "|---" * 15 + "|"]
+             "mean time to goal (median, s) | path ratio | fallbacks | ζ switches | ζ switches /agent/s | "
+             "time ζ>½ (s) | zig-zag | vs free flight | µs/agent-step |",
+             "|---" * 16 + "|"]
     for key, v in table.items():
         label, form, method = key.split(" | ")
         t = "—" if v["time_max_s"] is None else f"{v['time_max_s']:.1f} / {v['time_median_s']:.1f}"
         lines.append(f"| {label} | {form} | {method} | {v['success']}/{v['trials']} | {v['collisions']} | "
-                     f"{v['min_separation']:.3g} | {t} | {v['path_ratio']:.2f} | {v['fallbacks']} | "
+                     f"{v['min_separation']:.3g} | {t} | {_fmt(v.get('mean_time_median_s'), '.1f')} | "
+                     f"{v['path_ratio']:.2f} | {v['fallbacks']} | "
                      f"{v['zeta_switches_mean']:.1f} | {_fmt(v.get('zeta_switch_rate_mean'), '.2f')} | "
                      f"{v['zeta_high_s_mean']:.1f} | {v['zigzag_median']:.3f} | "
                      f"{_fmt(v['vs_free_flight'], '.2f')} | "

@@ -95,3 +95,15 @@ def test_zeta_switches_per_agent_and_second_are_a_column_and_a_dash_where_a_file
     assert "| 0 | 2.0 | 0.25 | 0.5 |" in text
     old = [_row("gap N=3", "roundabout", "adaptive", 1, 14.0)]  # an evidence.json written before the field
     assert "| 0 | 2.0 | — | 0.5 |" in evidence.markdown(evidence.aggregate(old), [], old, 1.0)
+
+
+def test_every_agents_mean_time_is_a_column_the_median_over_the_runs_home():
+    rows = [{**_row("gap N=3", "roundabout", "adaptive", s, t), "mean_time": m}
+            for s, t, m in ((1, 14.0, 9.0), (2, 16.0, 12.0), (3, None, None), (4, 15.0, 11.0))]
+    table = evidence.aggregate(rows)
+    assert table["gap N=3 | roundabout | adaptive"]["mean_time_median_s"] == 11.0  # the run not home left out
+    text = evidence.markdown(table, [], rows, 1.0)
+    assert "| time to goal (max / median, s) | mean time to goal (median, s) | path ratio |" in text
+    assert "| 16.0 / 15.0 | 11.0 | 1.10 |" in text
+    old = [_row("gap N=3", "roundabout", "adaptive", 1, 14.0)]  # an evidence.json written before the field
+    assert "| 14.0 / 14.0 | — | 1.10 |" in evidence.markdown(evidence.aggregate(old), [], old, 1.0)
