@@ -65,10 +65,10 @@ def row_of(r: dict) -> dict:
     return {"label": r["label"], "formulation": FORMULATIONS.get(r["variant"], r["variant"]), "method": r["method"],
             "seed": r["seed"], "reached": r["reached"], "collisions": r["collisions"],
             "min_separation": r["min_separation"], "time": r["time_s"], "mean_time": r["mean_time_s"],
-            "path_ratio": r["path_ratio"],
-            "fallbacks": r["fallbacks"], "zeta_switches": r["zeta_switches"], "zeta_switch_rate": r["zeta_switch_rate"],
-            "zeta_high_s": r["zeta_high_s"], "steps": r["steps"], "budget": r["budget"], "zigzag": r["zigzag"],
-            "free_flight": r.get("free_flight_s"), "us_per_agent_step": r["us_per_agent_step"], "wall_s": r["wall_s"]}
+            "path_ratio": r["path_ratio"], "fallbacks": r["fallbacks"], "zeta_switches": r["zeta_switches"],
+            "zeta_switch_rate": r["zeta_switch_rate"], "zeta_high_s": r["zeta_high_s"], "steps": r["steps"],
+            "budget": r["budget"], "zigzag": r["zigzag"], "free_flight": r.get("free_flight_s"),
+            "us_per_agent_step": r["us_per_agent_step"], "wall_s": r["wall_s"]}
 
 
 def aggregate(rows: list[dict]) -> dict:
